@@ -1,0 +1,29 @@
+//! Service names and vehicle names. Service names come only from these functions.
+
+use super::{LEADER, VehicleId};
+
+/// `L` for the leader, the number for a follower: the thesis' names, used in topics, events,
+/// reports and process command lines.
+pub fn vehicle_name(id: VehicleId) -> String {
+    if id == LEADER { "L".into() } else { id.to_string() }
+}
+
+/// The inverse of [`vehicle_name`]; accepts `L`/`l`/`0` for the leader.
+pub fn parse_vehicle(s: &str) -> Option<VehicleId> {
+    match s {
+        "L" | "l" | "leader" => Some(LEADER),
+        _ => s.parse().ok(),
+    }
+}
+
+pub(crate) const MEASUREMENTS: &str = "fleet/plant/measurements";
+pub(crate) const TRUTH: &str = "fleet/plant/truth";
+pub(crate) const AGENT_OUTPUT: &str = "fleet/agents/output";
+pub(crate) const LINKS: &str = "fleet/channel/links";
+pub(crate) const EVENTS: &str = "fleet/events";
+/// Event: the plant wakes the agents (a new tick).
+pub(crate) const TICK: &str = "fleet/plant/tick";
+/// Event: agents and channel wake the plant.
+pub(crate) const PLANT_INBOX: &str = "fleet/plant/inbox";
+/// Event: agents wake the channel.
+pub(crate) const CHANNEL_INBOX: &str = "fleet/channel/inbox";

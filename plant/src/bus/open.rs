@@ -1,0 +1,274 @@
+//! Opening the run's services with limits sized from the fleet.
+//!
+//! Every process opens every service with the same settings (`open_or_create`), so whichever
+//! starts first creates it. The run's prefix (`Config.global.prefix`) keeps parallel runs apart;
+//! the launcher removes everything under it when the run ends.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event as ev, publish_subscribe as ps};
+
+use super::names;
+use super::{AgentOutput, Event, LinkSample, Measured, TickHeader, TruthState};
+
+/// The iceoryx2 service flavour of every port: inter-process.
+pub type Ipc = ipc::Service;
+
+/// Something went wrong on the bus; names the service.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BusError {
+    /// iceoryx2 refused an operation.
+    #[error("bus: {what} `{service}`: {message}")]
+    Iceoryx {
+        /// What was tried (open, publisher, subscriber, send, …).
+        what: &'static str,
+        /// The service.
+        service: String,
+        /// iceoryx2's words.
+        message: String,
+    },
+    /// The other processes of the run did not show up in time.
+    #[error("bus: timed out after {0:?} waiting for {1}")]
+    Timeout(Duration, String),
+    /// SIGINT or SIGTERM.
+    #[error("bus: termination requested")]
+    Terminated,
+}
+
+fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) -> BusError {
+    let service = service.to_string();
+    move |e| BusError::Iceoryx { what, service, message: format!("{e:?}") }
+}
+
+/// One process's handle on the run's bus.
+pub struct Bus {
+    /// The node of this process.
+    pub node: Node<Ipc>,
+    /// Agents in the run (leader and followers).
+    pub n_agents: usize,
+    /// The run's prefix.
+    pub prefix: String,
+}
+
+/// Ports a process may open, typed.
+pub mod ports {}
+
+/// The typed port factories of a run.
+pub struct Ports {
+    /// Plant → agents.
+    pub measurements: ps::PortFactory<Ipc, [Measured], TickHeader>,
+    /// Plant → recorder.
+    pub truth: ps::PortFactory<Ipc, [TruthState], TickHeader>,
+    /// Agents → plant, channel, recorder.
+    pub agent_output: ps::PortFactory<Ipc, AgentOutput, ()>,
+    /// Channel → agents, recorder.
+    pub links: ps::PortFactory<Ipc, [LinkSample], TickHeader>,
+    /// Anyone → recorder.
+    pub events: ps::PortFactory<Ipc, Event, ()>,
+    /// Plant → agents: a new tick.
+    pub tick: ev::PortFactory<Ipc>,
+    /// Agents, channel → plant.
+    pub plant_inbox: ev::PortFactory<Ipc>,
+    /// Agents → channel.
+    pub channel_inbox: ev::PortFactory<Ipc>,
+}
+
+/// How many ticks the recorder may lag behind before back-pressure slows the fleet.
+pub const RECORDER_BUFFER: usize = 1024;
+
+impl Bus {
+    /// The iceoryx2 config of a run: default but for its prefix.
+    pub fn config(prefix: &str) -> Result<Config, BusError> {
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(prefix.as_bytes()).map_err(ice("prefix", prefix))?;
+        Ok(config)
+    }
+
+    /// Create this process's node for the run `prefix` with `n_agents` agents.
+    pub fn open(prefix: &str, node_name: &str, n_agents: usize) -> Result<Self, BusError> {
+        let config = Self::config(prefix)?;
+        let name = NodeName::new(node_name).map_err(ice("node name", node_name))?;
+        let node = NodeBuilder::new()
+            .config(&config)
+            .name(&name)
+            .create::<Ipc>()
+            .map_err(ice("node", node_name))?;
+        Ok(Self { node, n_agents, prefix: prefix.into() })
+    }
+
+    fn nodes(&self) -> usize {
+        self.n_agents + 5
+    }
+
+    fn service_name(name: &str) -> Result<ServiceName, BusError> {
+        ServiceName::new(name).map_err(ice("service name", name))
+    }
+
+    /// Open (or create) every service of the run.
+    pub fn ports(&self) -> Result<Ports, BusError> {
+        let n = self.n_agents;
+        let nodes = self.nodes();
+        let svc = |name: &str| Self::service_name(name);
+        let b = |name: &str| -> Result<_, BusError> { Ok(self.node.service_builder(&svc(name)?)) };
+        let measurements = b(names::MEASUREMENTS)?
+            .publish_subscribe::<[Measured]>()
+            .user_header::<TickHeader>()
+            // A late or dead agent must never stall the plant: it skips to the newest tick.
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(8)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(n + 1)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::MEASUREMENTS))?;
+        let truth = b(names::TRUTH)?
+            .publish_subscribe::<[TruthState]>()
+            .user_header::<TickHeader>()
+            // IMPORTANT: the recorder must not lose data, and iceoryx2's default overflow drops
+            // silently; back-pressure instead slows the fleet down to the recorder's pace.
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::TRUTH))?;
+        let agent_output = b(names::AGENT_OUTPUT)?
+            .publish_subscribe::<AgentOutput>()
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(0)
+            .max_publishers(n)
+            .max_subscribers(4)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::AGENT_OUTPUT))?;
+        let links = b(names::LINKS)?
+            .publish_subscribe::<[LinkSample]>()
+            .user_header::<TickHeader>()
+            // A dead agent must not stall the channel; the recorder counts any gap it sees.
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(n + 2)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::LINKS))?;
+        let events = b(names::EVENTS)?
+            .publish_subscribe::<Event>()
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(0)
+            .max_publishers(n + 4)
+            .max_subscribers(2)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::EVENTS))?;
+        let event = |name: &str, notifiers: usize, listeners: usize| -> Result<ev::PortFactory<Ipc>, BusError> {
+            b(name)?
+                .event()
+                .max_notifiers(notifiers)
+                .max_listeners(listeners)
+                .max_nodes(nodes)
+                .open_or_create()
+                .map_err(ice("open", name))
+        };
+        Ok(Ports {
+            measurements,
+            truth,
+            agent_output,
+            links,
+            events,
+            tick: event(names::TICK, 2, n + 1)?,
+            plant_inbox: event(names::PLANT_INBOX, n + 2, 2)?,
+            channel_inbox: event(names::CHANNEL_INBOX, n + 1, 2)?,
+        })
+    }
+
+    /// Ok unless SIGINT/SIGTERM arrived (checks without sleeping).
+    pub fn alive(&self) -> Result<(), BusError> {
+        self.node.wait(Duration::ZERO).map_err(|_| BusError::Terminated)
+    }
+
+    /// Poll `ready` every millisecond (sleeping, not spinning) until it holds or `timeout` passes.
+    pub fn wait_until(&self, timeout: Duration, what: &str, mut ready: impl FnMut() -> bool) -> Result<(), BusError> {
+        let start = Instant::now();
+        loop {
+            if ready() {
+                return Ok(());
+            }
+            if start.elapsed() > timeout {
+                return Err(BusError::Timeout(timeout, what.into()));
+            }
+            self.node.wait(Duration::from_millis(1)).map_err(|_| BusError::Terminated)?;
+        }
+    }
+}
+
+/// A publisher of a fixed-size message whose sends block rather than drop (see [`Bus::ports`]).
+pub fn publisher<P>(f: &ps::PortFactory<Ipc, P, ()>, what: &str) -> Result<Publisher<Ipc, P, ()>, BusError>
+where
+    P: std::fmt::Debug + ZeroCopySend + IceoryxSend + 'static,
+{
+    f.publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .create()
+        .map_err(ice("publisher", what))
+}
+
+/// Helpers for the typed ports every process uses.
+impl Ports {
+    /// A slice publisher of `len` elements with blocking back-pressure.
+    pub fn slice_publisher<T>(f: &ps::PortFactory<Ipc, [T], TickHeader>, len: usize, what: &str) -> Result<Publisher<Ipc, [T], TickHeader>, BusError>
+    where
+        T: std::fmt::Debug + ZeroCopySend + Default + Copy + 'static,
+    {
+        f.publisher_builder()
+            .initial_max_slice_len(len.max(1))
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .create()
+            .map_err(ice("publisher", what))
+    }
+
+    /// A subscriber with the given queue length.
+    pub fn subscriber<P, H>(f: &ps::PortFactory<Ipc, P, H>, buffer: usize, what: &str) -> Result<Subscriber<Ipc, P, H>, BusError>
+    where
+        P: std::fmt::Debug + IceoryxSend + ?Sized + 'static,
+        H: std::fmt::Debug + ZeroCopySend + 'static,
+    {
+        f.subscriber_builder().buffer_size(buffer).create().map_err(ice("subscriber", what))
+    }
+
+    /// A notifier.
+    pub fn notifier(f: &ev::PortFactory<Ipc>, what: &str) -> Result<Notifier<Ipc>, BusError> {
+        f.notifier_builder().create().map_err(ice("notifier", what))
+    }
+
+    /// A listener.
+    pub fn listener(f: &ev::PortFactory<Ipc>, what: &str) -> Result<Listener<Ipc>, BusError> {
+        f.listener_builder().create().map_err(ice("listener", what))
+    }
+}
+
+/// Send a slice message of `items` with tick header.
+pub fn send_slice<T>(p: &Publisher<Ipc, [T], TickHeader>, tick: u64, t: f64, items: &[T]) -> Result<(), BusError>
+where
+    T: std::fmt::Debug + ZeroCopySend + Copy + 'static,
+{
+    let sample = p.loan_slice_uninit(items.len()).map_err(ice("loan", "slice"))?;
+    let mut sample = sample.write_from_slice(items);
+    *sample.user_header_mut() = TickHeader { tick, t };
+    sample.send().map_err(ice("send", "slice"))?;
+    Ok(())
+}

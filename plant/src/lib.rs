@@ -1,0 +1,15 @@
+//! The plant: the one clock and the one truth of a fleet run.
+//!
+//! It integrates every car's dynamics (thesis eq. 2.2, 3.1–3.5) with a fixed step, applies the
+//! actuators as they really are — saturation, steering limits, scheduled faults, disturbances —
+//! and hands each agent its measurement, noise added. It also owns what every other process of
+//! a run shares: the [`scenario`] and the message vocabulary of the [`bus`].
+
+#![deny(missing_docs)]
+
+pub mod bus;
+pub mod model;
+pub mod scenario;
+
+pub use model::{Coriolis, VehicleParams};
+pub use scenario::{Scenario, ScenarioError};

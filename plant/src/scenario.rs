@@ -1,0 +1,758 @@
+//! The scenario: everything a run is made of, read from TOML and validated before any process or
+//! shared memory exists.
+//!
+//! Every process of a run reads the same resolved scenario (the launcher writes it, overrides
+//! applied, as JSON beside the run), so the plant, the channel, the agents and the recorder can
+//! never disagree about the fleet.
+//!
+//! Frames and units: the world frame has its origin at the arena's centre, x east, y north,
+//! angles counter-clockwise from x. Lengths in metres, angles in radians unless a key says `_deg`,
+//! times in seconds, torques in N·m. The origin matters: the thesis fades absolute coordinates
+//! (eq. 4.11), so a fleet far from the origin sees larger faded errors.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::bus::{LEADER, MAX_FOLLOWERS, VehicleId};
+use crate::model::VehicleParams;
+
+/// A scenario as written in a TOML file (see `scenarios/*.toml`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in reports and in the log's metadata.
+    pub name: String,
+    /// One line on what the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Which thesis chapter's experiment this reproduces (informational).
+    #[serde(default)]
+    pub chapter: Option<u32>,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// Seed of every random draw of the run (noise, fading, campaign draws).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Clocks and deadlines.
+    #[serde(default)]
+    pub timing: Timing,
+    /// The car as the plant simulates it (the truth).
+    #[serde(default)]
+    pub vehicle: VehicleParams,
+    /// Multiplicative mismatch between the plant's parameters and the ones the controllers assume.
+    #[serde(default)]
+    pub mismatch: Mismatch,
+    /// Measurement noise added by the plant to what the agents see.
+    #[serde(default)]
+    pub noise: Noise,
+    /// The leader (virtual vehicle) and the path it follows.
+    pub leader: Leader,
+    /// The followers, numbered 1…N as in the thesis.
+    pub followers: Vec<Follower>,
+    /// Who hears whom.
+    #[serde(default)]
+    pub graph: Option<Graph>,
+    /// The control law every follower runs, with its gains.
+    #[serde(default)]
+    pub control: Control,
+    /// Formation patterns for smaller teams (after exclusions), keyed by team size.
+    #[serde(default)]
+    pub formation: Vec<Pattern>,
+    /// Actuator faults and disturbances, as the plant applies them.
+    #[serde(default)]
+    pub faults: Vec<Fault>,
+    /// External disturbances d_i (eq. 5.2), added to ω̄̇ by the plant.
+    #[serde(default)]
+    pub disturbances: Vec<Disturbance>,
+    /// Fading on follower links (eq. 4.11).
+    #[serde(default)]
+    pub fading: Vec<Fading>,
+    /// What the recorder writes.
+    #[serde(default)]
+    pub record: Record,
+    /// Pass criteria of this scenario, used by tests and campaigns.
+    #[serde(default)]
+    pub expect: Expect,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// Clocks of a run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Timing {
+    /// Plant integration step h, s (default 0.001). RK4 substeps per control period.
+    pub plant_step_s: f64,
+    /// Control period T_c, s (default 0.001): one tick of the lock-step bus.
+    pub control_period_s: f64,
+    /// Wall-clock time the plant waits for a controller's command before that car's motors go
+    /// off for the tick, ms (default 2000). Generous, so that a loaded machine never changes a
+    /// run's outcome; `--realtime` tightens it to one control period.
+    pub deadline_ms: f64,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Self { plant_step_s: 0.001, control_period_s: 0.001, deadline_ms: 2000.0 }
+    }
+}
+
+impl Timing {
+    /// Plant substeps per control tick.
+    pub fn substeps(&self) -> u32 {
+        (self.control_period_s / self.plant_step_s).round().max(1.0) as u32
+    }
+}
+
+/// The controllers' view of the car differs from the truth by these factors (1 = exact).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mismatch {
+    /// Factor on the body mass m_c the plant uses relative to the nominal one.
+    pub mass: f64,
+    /// Factor on every inertia (I_bzz, I_wzz, I_w).
+    pub inertia: f64,
+    /// Factor on the actuator gain (torque delivered per torque commanded).
+    pub actuator_gain: f64,
+}
+
+impl Default for Mismatch {
+    fn default() -> Self {
+        Self { mass: 1.0, inertia: 1.0, actuator_gain: 1.0 }
+    }
+}
+
+/// Standard deviations of the white Gaussian measurement noise.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Noise {
+    /// On x and y, m.
+    pub position_m: f64,
+    /// On φ and ψ, rad.
+    pub angle_rad: f64,
+    /// On v, m/s.
+    pub speed_mps: f64,
+    /// On w = ψ̇, rad/s.
+    pub steer_rate_radps: f64,
+}
+
+/// A pose and speed.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Initial {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// φ, heading, deg, CCW from x.
+    pub phi_deg: f64,
+    /// ψ, steering angle, deg.
+    pub psi_deg: f64,
+    /// v, m/s.
+    pub v: f64,
+}
+
+/// The leader.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Leader {
+    /// `virtual`: a reference the leader agent computes (the thesis' virtual vehicle);
+    /// `car`: a simulated car in the plant that tracks that reference.
+    #[serde(default)]
+    pub kind: LeaderKind,
+    /// The path.
+    pub path: Path2,
+    /// Initial pose of a `car` leader (ignored for a virtual one, which starts on its path).
+    #[serde(default)]
+    pub initial: Option<Initial>,
+}
+
+/// See [`Leader::kind`].
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LeaderKind {
+    /// A reference only.
+    #[default]
+    Virtual,
+    /// A simulated car.
+    Car,
+}
+
+/// A reference path, as a function of time.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Path2 {
+    /// ẋ = V cos(Ωt + θ0), ẏ = V sin(Ωt + θ0): a circle of radius V/Ω, starting at `start`.
+    Circle {
+        /// V, m/s.
+        speed: f64,
+        /// Ω, rad/s.
+        omega: f64,
+        /// Where the path is at t = 0, m.
+        #[serde(default)]
+        start: [f64; 2],
+        /// θ0, rad: direction of travel at t = 0.
+        #[serde(default)]
+        heading0: f64,
+    },
+    /// x = c_x + a_x sin(ω_x t + p_x), y = c_y + a_y cos(ω_y t + p_y): Lissajous curves, which
+    /// include the thesis' chapter 4 path (a_x = a_y = r, ω_x = −2, ω_y = 1) and figure eights.
+    Lissajous {
+        /// (a_x, a_y), m.
+        amplitude: [f64; 2],
+        /// (ω_x, ω_y), rad/s.
+        omega: [f64; 2],
+        /// (p_x, p_y), rad.
+        #[serde(default)]
+        phase: [f64; 2],
+        /// (c_x, c_y), m.
+        #[serde(default)]
+        center: [f64; 2],
+    },
+    /// A straight line at constant speed.
+    Line {
+        /// Where the path is at t = 0, m.
+        #[serde(default)]
+        start: [f64; 2],
+        /// Direction, rad.
+        #[serde(default)]
+        heading: f64,
+        /// Speed, m/s.
+        speed: f64,
+    },
+}
+
+/// One follower.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Follower {
+    /// 1…N; the list must hold each of 1…N once.
+    pub id: VehicleId,
+    /// (l_x, l_y): the car's place in the formation, in the leader's frame (x ahead, y left), m.
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// Initial pose and speed.
+    #[serde(default)]
+    pub initial: Initial,
+}
+
+/// The communication graph of eq. 4.1: `a[i-1][j-1] = 1` when follower i hears follower j;
+/// `b[i-1] = 1` when follower i hears the leader. Without it every follower hears the leader and
+/// every other follower.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Graph {
+    /// Follower adjacency A (N×N, zero diagonal).
+    pub a: Vec<Vec<f64>>,
+    /// Leader pinning, the diagonal of B (N).
+    pub b: Vec<f64>,
+}
+
+/// The control law and its gains.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Control {
+    /// Which law the followers run (`formation` = chapter 3's Stage 1 over a computed-torque
+    /// velocity loop; `dftfc`, `ftcc_smc`, `ftcc_itsm`, `aftcc` as the chapters add them).
+    #[serde(default = "default_law")]
+    pub law: String,
+    /// Gains of that law; the agents crate validates them (unknown keys are refused).
+    #[serde(default)]
+    pub gains: toml::Table,
+    /// Run the chapter's nominal law, fault tolerance and fading compensation off.
+    #[serde(default)]
+    pub baseline: bool,
+}
+
+fn default_law() -> String {
+    "formation".into()
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Self { law: default_law(), gains: toml::Table::new(), baseline: false }
+    }
+}
+
+/// A formation pattern for a team of `size` cars (eq. 3.49): offsets in the leader's frame.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Pattern {
+    /// Team size this pattern is for.
+    pub size: usize,
+    /// One offset per slot, m.
+    pub slots: Vec<[f64; 2]>,
+}
+
+/// Which actuator input a fault acts on. The thesis' "left"/"right" motors map to these two.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum ActuatorChannel {
+    /// τ₁, the drive torque.
+    Drive,
+    /// τ₂, the steering torque.
+    Steering,
+}
+
+impl ActuatorChannel {
+    /// Index into τ.
+    pub fn index(self) -> usize {
+        match self {
+            Self::Drive => 0,
+            Self::Steering => 1,
+        }
+    }
+    /// Name used in logs and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Drive => "drive",
+            Self::Steering => "steering",
+        }
+    }
+}
+
+/// A scalar signal of time: c + a e^(−λ(t − t₀)) + A sin(ω(t − t₀) + φ), with t₀ the onset when
+/// `from_onset` (the default) or 0 otherwise (the thesis writes e^(−0.2t) with absolute t).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Signal {
+    /// c.
+    pub constant: f64,
+    /// a.
+    pub exp_amplitude: f64,
+    /// λ, 1/s.
+    pub exp_rate: f64,
+    /// A.
+    pub sin_amplitude: f64,
+    /// ω, rad/s.
+    pub sin_omega: f64,
+    /// φ, rad.
+    pub sin_phase: f64,
+    /// Measure time from the fault's onset (true) or from t = 0 (false).
+    pub absolute_time: bool,
+}
+
+impl Signal {
+    /// The value at time t for a fault starting at `onset`.
+    pub fn at(&self, t: f64, onset: f64) -> f64 {
+        let tau = if self.absolute_time { t } else { t - onset };
+        self.constant
+            + self.exp_amplitude * (-self.exp_rate * tau).exp()
+            + self.sin_amplitude * (self.sin_omega * tau + self.sin_phase).sin()
+    }
+}
+
+/// Kind of actuator fault.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultKind {
+    /// τ = τ_N + ϑ(t) (chapter 3).
+    Additive,
+    /// τ = (1 − γ(t)) τ_N (chapters 4–5); combine with an additive fault for their mixed case.
+    Multiplicative,
+    /// The actuator delivers nothing: τ = 0 on that channel.
+    Severe,
+}
+
+/// An actuator fault, applied by the plant to the torque the car's motor actually produces.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fault {
+    /// The faulty car (1…N).
+    pub vehicle: VehicleId,
+    /// Which input.
+    pub channel: ActuatorChannel,
+    /// How it acts.
+    pub kind: FaultKind,
+    /// Onset, s.
+    pub start_s: f64,
+    /// End, s (none: to the end of the run).
+    #[serde(default)]
+    pub end_s: Option<f64>,
+    /// ϑ(t) in N·m for additive faults, γ(t) in [0, 1) for multiplicative ones.
+    #[serde(default)]
+    pub signal: Signal,
+}
+
+impl Fault {
+    /// Whether the fault acts at time t.
+    pub fn active(&self, t: f64) -> bool {
+        t >= self.start_s && self.end_s.is_none_or(|e| t < e)
+    }
+}
+
+/// An external disturbance on a car's ω̄̇ (eq. 5.2), in (m/s², rad/s²).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Disturbance {
+    /// The car (1…N).
+    pub vehicle: VehicleId,
+    /// On v̇.
+    #[serde(default)]
+    pub drive: Signal,
+    /// On ẇ.
+    #[serde(default)]
+    pub steering: Signal,
+    /// Onset, s.
+    #[serde(default)]
+    pub start_s: f64,
+}
+
+/// Fading on follower links: δ ~ N(δ*, σ²) kept in (0, 1] (eq. 4.11).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Fading {
+    /// Sender (a follower id); links from the leader are never faded.
+    pub from: VehicleId,
+    /// Receiver (a follower id); none: every follower that hears `from`.
+    #[serde(default)]
+    pub to: Option<VehicleId>,
+    /// δ*, the mean the receivers know.
+    pub mean: f64,
+    /// σ, the spread.
+    #[serde(default)]
+    pub sigma: f64,
+    /// Onset, s.
+    #[serde(default)]
+    pub start_s: f64,
+    /// End, s.
+    #[serde(default)]
+    pub end_s: Option<f64>,
+}
+
+impl Fading {
+    /// Whether this fading acts on the link `from → to` at time t.
+    pub fn applies(&self, from: VehicleId, to: VehicleId, t: f64) -> bool {
+        self.from == from
+            && self.to.is_none_or(|x| x == to)
+            && t >= self.start_s
+            && self.end_s.is_none_or(|e| t < e)
+    }
+}
+
+/// What the recorder writes.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Record {
+    /// Write the per-tick topics every this many ticks (1 = every tick).
+    pub every_ticks: u64,
+    /// Rate of the 3D scene (`/scene`, `/tf`), Hz.
+    pub scene_hz: f64,
+    /// Trail length in the scene, s.
+    pub trail_s: f64,
+}
+
+impl Default for Record {
+    fn default() -> Self {
+        Self { every_ticks: 1, scene_hz: 20.0, trail_s: 10.0 }
+    }
+}
+
+/// What a run of this scenario must show to pass (checked by tests and campaigns).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Expect {
+    /// The RMS error is measured from this time on, s.
+    pub settle_s: f64,
+    /// Every follower's RMS position error after `settle_s` at most this, m.
+    pub max_rms_error_m: Option<f64>,
+    /// Cars never closer than this, m.
+    pub min_separation_m: Option<f64>,
+}
+
+/// A scenario that failed to load or validate. Each variant names the file and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Broken TOML, a wrong type, a missing or unknown key.
+    #[error("{path}:{line}:{column}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The parser's words, naming the key.
+        message: String,
+    },
+    /// Well-formed but impossible: a bad graph, a duplicate id, a negative duration, …
+    #[error("{path}: {key}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The offending key, dotted.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl Scenario {
+    /// Read, parse and validate a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ScenarioError::Read { path: path.into(), source })?;
+        let scenario = Self::parse(&text, path)?;
+        scenario.validate(path)?;
+        Ok(scenario)
+    }
+
+    /// Parse TOML text; `path` only names the source in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        toml::from_str::<Scenario>(text).map_err(|e| {
+            let (line, column) = e
+                .span()
+                .map(|s| line_col(text, s.start))
+                .unwrap_or((1, 1));
+            ScenarioError::Parse {
+                path: path.into(),
+                line,
+                column,
+                message: e.message().trim().to_string(),
+            }
+        })
+    }
+
+    /// Number of followers N.
+    pub fn n_followers(&self) -> usize {
+        self.followers.len()
+    }
+
+    /// Every vehicle id of the run, leader first.
+    pub fn vehicle_ids(&self) -> Vec<VehicleId> {
+        std::iter::once(LEADER).chain(self.followers.iter().map(|f| f.id)).collect()
+    }
+
+    /// The follower with this id.
+    pub fn follower(&self, id: VehicleId) -> Option<&Follower> {
+        self.followers.iter().find(|f| f.id == id)
+    }
+
+    /// Total ticks of the run.
+    pub fn ticks(&self) -> u64 {
+        (self.duration_s / self.timing.control_period_s).round() as u64
+    }
+
+    /// A_ij (follower i hears follower j), with the all-to-all default.
+    pub fn adjacency(&self, i: VehicleId, j: VehicleId) -> f64 {
+        if i == j || i == LEADER || j == LEADER {
+            return 0.0;
+        }
+        match &self.graph {
+            Some(g) => g.a[i as usize - 1][j as usize - 1],
+            None => 1.0,
+        }
+    }
+
+    /// b_i (follower i hears the leader), with the all-hear-the-leader default.
+    pub fn pinning(&self, i: VehicleId) -> f64 {
+        match &self.graph {
+            Some(g) => g.b[i as usize - 1],
+            None => 1.0,
+        }
+    }
+
+    /// Every directed link `(from, to)` of the run: the leader's links first, then follower links,
+    /// in a fixed order. The channel carries exactly these.
+    pub fn links(&self) -> Vec<(VehicleId, VehicleId)> {
+        let ids: Vec<VehicleId> = self.followers.iter().map(|f| f.id).collect();
+        let mut out = Vec::new();
+        for &i in &ids {
+            if self.pinning(i) != 0.0 {
+                out.push((LEADER, i));
+            }
+        }
+        for &i in &ids {
+            for &j in &ids {
+                if self.adjacency(i, j) != 0.0 {
+                    out.push((j, i));
+                }
+            }
+        }
+        out
+    }
+
+    /// Check everything serde cannot: ranges, ids, the graph's spanning tree.
+    pub fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
+        let bad = |key: &str, message: String| ScenarioError::Invalid {
+            path: path.into(),
+            key: key.into(),
+            message,
+        };
+        let finite_pos = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(key, format!("must be a positive number, got {v}")))
+            }
+        };
+        finite_pos("duration_s", self.duration_s)?;
+        finite_pos("timing.plant_step_s", self.timing.plant_step_s)?;
+        finite_pos("timing.control_period_s", self.timing.control_period_s)?;
+        finite_pos("timing.deadline_ms", self.timing.deadline_ms)?;
+        let ratio = self.timing.control_period_s / self.timing.plant_step_s;
+        if ratio < 0.999 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err(bad(
+                "timing.control_period_s",
+                format!(
+                    "must be a whole multiple of timing.plant_step_s ({} s), got {} s",
+                    self.timing.plant_step_s, self.timing.control_period_s
+                ),
+            ));
+        }
+        if self.ticks() > 100_000_000 {
+            return Err(bad("duration_s", "more than 10⁸ ticks: shorten the run or lengthen the period".into()));
+        }
+        self.vehicle.validate().map_err(|(k, m)| bad(&format!("vehicle.{k}"), m))?;
+        for (k, v) in [
+            ("mismatch.mass", self.mismatch.mass),
+            ("mismatch.inertia", self.mismatch.inertia),
+            ("mismatch.actuator_gain", self.mismatch.actuator_gain),
+        ] {
+            finite_pos(k, v)?;
+        }
+        for (k, v) in [
+            ("noise.position_m", self.noise.position_m),
+            ("noise.angle_rad", self.noise.angle_rad),
+            ("noise.speed_mps", self.noise.speed_mps),
+            ("noise.steer_rate_radps", self.noise.steer_rate_radps),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(k, format!("must be ≥ 0, got {v}")));
+            }
+        }
+        let n = self.followers.len();
+        if n == 0 {
+            return Err(bad("followers", "at least one follower is needed".into()));
+        }
+        if n > MAX_FOLLOWERS {
+            return Err(bad("followers", format!("at most {MAX_FOLLOWERS} followers, got {n}")));
+        }
+        let ids: BTreeSet<VehicleId> = self.followers.iter().map(|f| f.id).collect();
+        let want: BTreeSet<VehicleId> = (1..=n as VehicleId).collect();
+        if ids != want {
+            return Err(bad(
+                "followers.id",
+                format!("followers must be numbered 1…{n}, each once; got {:?}", self.followers.iter().map(|f| f.id).collect::<Vec<_>>()),
+            ));
+        }
+        for f in &self.followers {
+            let i = &f.initial;
+            for (k, v) in [("x", i.x), ("y", i.y), ("phi_deg", i.phi_deg), ("psi_deg", i.psi_deg), ("v", i.v)] {
+                if !v.is_finite() {
+                    return Err(bad(&format!("followers[{}].initial.{k}", f.id), format!("must be finite, got {v}")));
+                }
+            }
+            if i.psi_deg.to_radians().abs() > self.vehicle.psi_max {
+                return Err(bad(
+                    &format!("followers[{}].initial.psi_deg", f.id),
+                    format!("beyond the steering limit ±{:.1}°", self.vehicle.psi_max.to_degrees()),
+                ));
+            }
+        }
+        if let Some(g) = &self.graph {
+            if g.a.len() != n || g.a.iter().any(|r| r.len() != n) {
+                return Err(bad("graph.a", format!("must be {n}×{n} (one row and column per follower)")));
+            }
+            if g.b.len() != n {
+                return Err(bad("graph.b", format!("must have {n} entries (one per follower)")));
+            }
+            for (i, row) in g.a.iter().enumerate() {
+                if row[i] != 0.0 {
+                    return Err(bad("graph.a", format!("diagonal entry a[{i}][{i}] must be 0")));
+                }
+                if row.iter().any(|&x| !(x == 0.0 || x == 1.0)) {
+                    return Err(bad("graph.a", "entries must be 0 or 1".into()));
+                }
+            }
+            if g.b.iter().any(|&x| !(x == 0.0 || x == 1.0)) {
+                return Err(bad("graph.b", "entries must be 0 or 1".into()));
+            }
+            // Lemma 1: L_m + B is non-singular iff every follower is reached from the leader.
+            let mut reached = vec![false; n];
+            let mut frontier: Vec<usize> = (0..n).filter(|&i| g.b[i] != 0.0).collect();
+            for &i in &frontier {
+                reached[i] = true;
+            }
+            while let Some(j) = frontier.pop() {
+                for i in 0..n {
+                    if g.a[i][j] != 0.0 && !reached[i] {
+                        reached[i] = true;
+                        frontier.push(i);
+                    }
+                }
+            }
+            let lost: Vec<usize> = (0..n).filter(|&i| !reached[i]).map(|i| i + 1).collect();
+            if !lost.is_empty() {
+                return Err(bad(
+                    "graph",
+                    format!(
+                        "no directed spanning tree rooted at the leader: followers {lost:?} never hear it, directly or through others (L_m + B is singular, Lemma 1)"
+                    ),
+                ));
+            }
+        }
+        for (k, f) in self.faults.iter().enumerate() {
+            if !ids.contains(&f.vehicle) {
+                return Err(bad(&format!("faults[{k}].vehicle"), format!("no follower {}", f.vehicle)));
+            }
+            if !(f.start_s.is_finite() && f.start_s >= 0.0) || f.end_s.is_some_and(|e| !(e > f.start_s)) {
+                return Err(bad(&format!("faults[{k}].start_s"), "onset must be ≥ 0 and before end_s".into()));
+            }
+        }
+        for (k, d) in self.disturbances.iter().enumerate() {
+            if !ids.contains(&d.vehicle) {
+                return Err(bad(&format!("disturbances[{k}].vehicle"), format!("no follower {}", d.vehicle)));
+            }
+        }
+        for (k, f) in self.fading.iter().enumerate() {
+            if f.from == LEADER || !ids.contains(&f.from) {
+                return Err(bad(&format!("fading[{k}].from"), format!("must be a follower (1…{n}); leader links are never faded")));
+            }
+            if let Some(to) = f.to {
+                if !ids.contains(&to) {
+                    return Err(bad(&format!("fading[{k}].to"), format!("no follower {to}")));
+                }
+                if self.adjacency(to, f.from) == 0.0 {
+                    return Err(bad(&format!("fading[{k}]"), format!("follower {to} does not hear follower {} in the graph", f.from)));
+                }
+            }
+            if !(f.mean > 0.0 && f.mean <= 1.0) {
+                return Err(bad(&format!("fading[{k}].mean"), format!("δ* must lie in (0, 1], got {}", f.mean)));
+            }
+            if !(f.sigma.is_finite() && f.sigma >= 0.0) {
+                return Err(bad(&format!("fading[{k}].sigma"), format!("σ must be ≥ 0, got {}", f.sigma)));
+            }
+        }
+        for (k, p) in self.formation.iter().enumerate() {
+            if p.slots.len() != p.size || p.size == 0 {
+                return Err(bad(&format!("formation[{k}].slots"), format!("a pattern for {} cars needs {} slots, got {}", p.size, p.size, p.slots.len())));
+            }
+        }
+        if self.record.every_ticks == 0 {
+            return Err(bad("record.every_ticks", "must be ≥ 1".into()));
+        }
+        finite_pos("record.scene_hz", self.record.scene_hz)?;
+        Ok(())
+    }
+}
+
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
