@@ -1,1 +1,31 @@
-fn main() {}
+//! `fleet`: run a team of car-like vehicles as separate processes over iceoryx2.
+//!
+//! The user's commands (`run`, `report`, `scenarios`, `check`, `bench`) and the process roles of
+//! a run (`plant`, `channel`, `recorder`, `agent --vehicle ID`, hidden) are subcommands of this
+//! one binary, so `ps` shows which process is which and one build makes everything. Each role's
+//! code lives in its crate; this binary only parses and dispatches.
+//!
+//! Exit codes: 0 success; 1 the run failed (a process died, a bus error); 2 bad input (a
+//! malformed scenario, a bad flag); 130 interrupted by SIGINT; 143 terminated by SIGTERM.
+
+mod bundled;
+mod cmd;
+mod launch;
+mod signals;
+
+use clap::Parser;
+
+fn main() {
+    let cli = cmd::Cli::parse();
+    let code = match cmd::execute(cli) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("fleet: error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            cmd::exit_code_of(&err)
+        }
+    };
+    std::process::exit(code);
+}

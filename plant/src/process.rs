@@ -1,0 +1,205 @@
+//! The plant process: the run's clock.
+//!
+//! Each tick k: publish every car's measurement of t_k and wake the agents; gather the agents'
+//! commands of tick k and the channel's links of tick k (each has until the deadline; a car whose
+//! controller is late gets motors off for that tick, and the event is logged); publish the truth
+//! of tick k for the recorder; integrate [t_k, t_{k+1}).
+//!
+//! Services: publishes `measurements`, `truth`, `events`, notifies `tick`; subscribes to
+//! `agents/output` and `channel/links`, waits on `plant/inbox`.
+
+use std::time::{Duration, Instant};
+
+use crate::bus::{
+    AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice, vehicle_name,
+};
+use crate::{Scenario, Sim};
+
+/// How the plant paces the run.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Sleep so that tick k starts no earlier than k T_c after the first.
+    pub realtime: bool,
+}
+
+/// What a finished run looked like from the plant.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Commands that missed their deadline.
+    pub missed: u64,
+}
+
+/// How long the plant waits for every process of the run to connect.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Run the plant of scenario `s` on the bus `prefix`.
+pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusError> {
+    let n_agents = s.n_followers() + 1;
+    let bus = Bus::open(prefix, "plant", n_agents)?;
+    let ports = bus.ports()?;
+    let slots = n_agents;
+    let meas_pub = Ports::slice_publisher(&ports.measurements, slots, "measurements")?;
+    let truth_pub = Ports::slice_publisher(&ports.truth, slots, "truth")?;
+    let events_pub = publisher(&ports.events, "events")?;
+    let outputs = Ports::subscriber(&ports.agent_output, 64, "agents/output")?;
+    let links = Ports::subscriber(&ports.links, 64, "channel/links")?;
+    let tick = Ports::notifier(&ports.tick, "tick")?;
+    let inbox = Ports::listener(&ports.plant_inbox, "plant/inbox")?;
+
+    // Start only when every process of the run is connected: a sample sent before a subscriber
+    // exists is lost to it.
+    bus.wait_until(CONNECT_TIMEOUT, "every process of the run to connect", || {
+        let m = ports.measurements.dynamic_config();
+        let o = ports.agent_output.dynamic_config();
+        let l = ports.links.dynamic_config();
+        m.number_of_subscribers() >= n_agents
+            && ports.tick.dynamic_config().number_of_listeners() >= n_agents
+            && o.number_of_publishers() >= n_agents
+            && o.number_of_subscribers() >= 3
+            && l.number_of_publishers() >= 1
+            && l.number_of_subscribers() >= n_agents + 2
+            && ports.truth.dynamic_config().number_of_subscribers() >= 1
+            && ports.events.dynamic_config().number_of_subscribers() >= 1
+            && ports.plant_inbox.dynamic_config().number_of_notifiers() >= n_agents + 1
+            && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
+    })?;
+
+    let mut sim = Sim::new(s);
+    let ticks = s.ticks();
+    let period = s.timing.control_period_s;
+    let deadline = if opts.realtime {
+        Duration::from_secs_f64((10.0 * period).max(0.01))
+    } else {
+        Duration::from_secs_f64(s.timing.deadline_ms / 1000.0)
+    };
+    let mut seq = 0u32;
+    let emit = |e: Event, seq: &mut u32| -> Result<(), BusError> {
+        let mut e = e;
+        e.seq = *seq;
+        *seq += 1;
+        events_pub.send_copy(e).map(|_| ()).map_err(|err| BusError::Iceoryx {
+            what: "send",
+            service: "events".into(),
+            message: format!("{err:?}"),
+        })
+    };
+    emit(
+        Event::new(0, 0.0, Role::Plant, EventKind::Start, Level::Info, &format!(
+            "run of {} started: {} followers, {} ticks of {} s, seed {}",
+            s.name,
+            s.n_followers(),
+            ticks,
+            period,
+            s.seed
+        )),
+        &mut seq,
+    )?;
+
+    let mut missed = 0u64;
+    let wall0 = Instant::now();
+    let mut got = vec![false; slots];
+    for k in 0..ticks {
+        let t = sim.t();
+        if opts.realtime {
+            let due = Duration::from_secs_f64(k as f64 * period);
+            if let Some(wait) = due.checked_sub(wall0.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        send_slice(&meas_pub, k, t, &sim.measurements())?;
+        tick.notify().map_err(|e| BusError::Iceoryx { what: "notify", service: "tick".into(), message: format!("{e:?}") })?;
+
+        got.iter_mut().for_each(|g| *g = false);
+        let mut links_done = false;
+        let until = Instant::now() + deadline;
+        loop {
+            while let Some(sample) = outputs
+                .receive()
+                .map_err(|e| BusError::Iceoryx { what: "receive", service: "agents/output".into(), message: format!("{e:?}") })?
+            {
+                let o: &AgentOutput = sample.payload();
+                // Outputs of an older tick come from a controller that missed its deadline.
+                if o.tick == k && (o.vehicle as usize) < slots {
+                    got[o.vehicle as usize] = true;
+                    if sim.simulated(o.vehicle) {
+                        let finite = o.tau.iter().all(|x| x.is_finite());
+                        let tau = if finite { o.tau } else { [0.0; 2] };
+                        sim.set_command(o.vehicle, tau, o.motors_on != 0 && finite);
+                        if !finite {
+                            emit(
+                                Event::new(k, t, Role::Plant, EventKind::Warning, Level::Error, &format!(
+                                    "agent {} commanded a non-finite torque {:?}: motors off",
+                                    vehicle_name(o.vehicle),
+                                    o.tau
+                                ))
+                                .vehicle(o.vehicle),
+                                &mut seq,
+                            )?;
+                        }
+                    }
+                }
+            }
+            while let Some(sample) = links
+                .receive()
+                .map_err(|e| BusError::Iceoryx { what: "receive", service: "channel/links".into(), message: format!("{e:?}") })?
+            {
+                if sample.user_header().tick == k {
+                    links_done = true;
+                }
+            }
+            if links_done && got.iter().all(|&g| g) {
+                break;
+            }
+            let now = Instant::now();
+            if now >= until {
+                break;
+            }
+            inbox
+                .timed_wait(|_| {}, (until - now).min(Duration::from_millis(100)))
+                .map_err(|e| BusError::Iceoryx { what: "wait", service: "plant/inbox".into(), message: format!("{e:?}") })?;
+            bus.alive()?;
+        }
+        for (id, ok) in got.iter().enumerate() {
+            if !ok {
+                missed += 1;
+                let id = id as u32;
+                if sim.simulated(id) {
+                    sim.miss_deadline(id);
+                }
+                emit(
+                    Event::new(k, t, Role::Plant, EventKind::DeadlineMissed, Level::Warning, &format!(
+                        "agent {} missed the deadline of tick {k} ({:?}): motors off for this tick",
+                        vehicle_name(id),
+                        deadline
+                    ))
+                    .vehicle(id),
+                    &mut seq,
+                )?;
+            }
+        }
+        if !links_done {
+            emit(
+                Event::new(k, t, Role::Plant, EventKind::DeadlineMissed, Level::Warning, &format!(
+                    "the channel missed the deadline of tick {k}: receivers keep their last data"
+                )),
+                &mut seq,
+            )?;
+        }
+        send_slice(&truth_pub, k, t, &sim.truth())?;
+        for e in sim.step() {
+            emit(e, &mut seq)?;
+        }
+        if k % 1024 == 0 {
+            bus.alive()?;
+        }
+    }
+    emit(
+        Event::new(ticks, sim.t(), Role::Plant, EventKind::End, Level::Info, &format!(
+            "run ended after {ticks} ticks; {missed} missed deadlines"
+        )),
+        &mut seq,
+    )?;
+    Ok(Outcome { ticks, missed })
+}

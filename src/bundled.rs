@@ -1,0 +1,43 @@
+//! The scenarios that ship inside the binary, so `fleet run ch3-partial-fault` works from any
+//! directory. A path to a file on disk always wins over a bundled name.
+
+use std::path::{Path, PathBuf};
+
+/// (name, TOML text).
+pub const SCENARIOS: &[(&str, &str)] = &[
+    ("ch3-formation", include_str!("../scenarios/ch3-formation.toml")),
+];
+
+/// The default scenario of `fleet run`.
+pub const DEFAULT: &str = "ch3-formation";
+
+/// Where a scenario comes from: its text and the path to name in messages.
+pub struct Source {
+    /// The TOML text.
+    pub text: String,
+    /// The file (or `scenarios/<name>.toml` for a bundled one).
+    pub path: PathBuf,
+}
+
+/// Resolve a path or a bundled name.
+pub fn resolve(arg: &str) -> Result<Source, plant::ScenarioError> {
+    let path = Path::new(arg);
+    if path.exists() || arg.contains('/') || arg.ends_with(".toml") {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| plant::ScenarioError::Read { path: path.into(), source })?;
+        return Ok(Source { text, path: path.into() });
+    }
+    match SCENARIOS.iter().find(|(n, _)| *n == arg) {
+        Some((n, text)) => Ok(Source { text: text.to_string(), path: PathBuf::from(format!("scenarios/{n}.toml")) }),
+        None => Err(plant::ScenarioError::Read {
+            path: path.into(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!(
+                    "no such file, and no bundled scenario of that name (bundled: {})",
+                    SCENARIOS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                ),
+            ),
+        }),
+    }
+}

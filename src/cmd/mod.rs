@@ -1,0 +1,106 @@
+//! One file per subcommand; roles of a run are hidden subcommands.
+
+mod bench;
+mod check;
+mod report;
+mod roles;
+mod run;
+mod scenarios;
+
+use clap::{Parser, Subcommand};
+
+/// Exit status: bad input.
+pub const EXIT_INPUT: i32 = 2;
+/// Exit status: the run failed.
+pub const EXIT_FAILED: i32 = 1;
+
+/// Fault-tolerant cooperative control of car-like vehicles, one OS process per vehicle.
+#[derive(Parser, Debug)]
+#[command(name = "fleet", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario as a fleet of processes and print its report.
+    Run(run::Args),
+    /// Compute the report of a run from its MCAP log.
+    Report(report::Args),
+    /// List the bundled scenarios.
+    Scenarios(scenarios::Args),
+    /// Validate a scenario without running it.
+    Check(check::Args),
+    /// Measure ticks per second of the fleet (multi-process, in-process, Unix sockets).
+    Bench(bench::Args),
+    /// Role: the plant process of a run.
+    #[command(hide = true)]
+    Plant(roles::PlantArgs),
+    /// Role: the channel process of a run.
+    #[command(hide = true)]
+    Channel(roles::CommonArgs),
+    /// Role: the recorder process of a run.
+    #[command(hide = true)]
+    Recorder(roles::RecorderArgs),
+    /// Role: one vehicle's controller.
+    #[command(hide = true)]
+    Agent(roles::AgentArgs),
+}
+
+/// Input errors (exit 2) are marked with this type in the error chain.
+#[derive(Debug)]
+pub struct InputError(pub String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for InputError {}
+
+/// Errors that come with their own exit status (interrupted runs).
+#[derive(Debug)]
+pub struct ExitWith(pub i32, pub String);
+
+impl std::fmt::Display for ExitWith {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.1)
+    }
+}
+impl std::error::Error for ExitWith {}
+
+/// Map an error to the documented exit status.
+pub fn exit_code_of(err: &anyhow::Error) -> i32 {
+    if let Some(e) = err.downcast_ref::<ExitWith>() {
+        return e.0;
+    }
+    if err.downcast_ref::<InputError>().is_some() || err.downcast_ref::<plant::ScenarioError>().is_some() {
+        return EXIT_INPUT;
+    }
+    EXIT_FAILED
+}
+
+/// Dispatch.
+pub fn execute(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Command::Run(a) => run::execute(a),
+        Command::Report(a) => report::execute(a),
+        Command::Scenarios(a) => scenarios::execute(a),
+        Command::Check(a) => check::execute(a),
+        Command::Bench(a) => bench::execute(a),
+        Command::Plant(a) => roles::plant(a),
+        Command::Channel(a) => roles::channel(a),
+        Command::Recorder(a) => roles::recorder(a),
+        Command::Agent(a) => roles::agent(a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn verify_cli() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
+}

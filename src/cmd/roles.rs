@@ -1,0 +1,80 @@
+//! The process roles of a run. Each reads the resolved scenario the launcher wrote and calls its
+//! crate's `run`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use plant::Scenario;
+
+/// Flags every role takes.
+#[derive(clap::Args, Debug)]
+pub struct CommonArgs {
+    /// The run's iceoryx2 prefix.
+    #[arg(long)]
+    pub prefix: String,
+    /// The resolved scenario (JSON, written by the launcher).
+    #[arg(long)]
+    pub scenario: PathBuf,
+}
+
+/// Flags of the plant.
+#[derive(clap::Args, Debug)]
+pub struct PlantArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Pace ticks at wall-clock speed.
+    #[arg(long)]
+    realtime: bool,
+}
+
+/// Flags of the recorder.
+#[derive(clap::Args, Debug)]
+pub struct RecorderArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// The MCAP file to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Flags of an agent.
+#[derive(clap::Args, Debug)]
+pub struct AgentArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Which vehicle: L for the leader, 1…N for a follower.
+    #[arg(long)]
+    vehicle: String,
+}
+
+fn read(path: &Path) -> Result<Scenario> {
+    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_slice(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+pub fn plant(a: PlantArgs) -> Result<i32> {
+    let s = read(&a.common.scenario)?;
+    plant::process::run(&a.common.prefix, &s, &plant::process::Options { realtime: a.realtime })?;
+    Ok(0)
+}
+
+pub fn channel(a: CommonArgs) -> Result<i32> {
+    let s = read(&a.scenario)?;
+    channel::run(&a.prefix, &s)?;
+    Ok(0)
+}
+
+pub fn recorder(a: RecorderArgs) -> Result<i32> {
+    let s = read(&a.common.scenario)?;
+    recorder::run(&a.common.prefix, &s, &a.out)?;
+    Ok(0)
+}
+
+pub fn agent(a: AgentArgs) -> Result<i32> {
+    let s = read(&a.common.scenario)?;
+    let id = plant::bus::parse_vehicle(&a.vehicle)
+        .filter(|&id| id == plant::bus::LEADER || s.follower(id).is_some())
+        .ok_or_else(|| crate::cmd::InputError(format!("--vehicle {}: no such vehicle in {}", a.vehicle, s.name)))?;
+    agents::process::run(&a.common.prefix, &s, id)?;
+    Ok(0)
+}

@@ -1,0 +1,289 @@
+//! Starting, supervising and cleaning up a run.
+//!
+//! The scenario is validated (TOML, ranges, graph, gains) before any process or shared memory
+//! exists. Then every role is spawned as its own OS process of this binary with the run's
+//! iceoryx2 prefix; the launcher watches them, and whatever happens — a normal end, a dead child,
+//! Ctrl-C — it waits for the recorder to finish the log and removes the run's shared memory.
+
+use std::fs;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use plant::Scenario;
+use plant::bus::{LEADER, VehicleId, vehicle_name};
+
+use crate::bundled;
+use crate::cmd::{ExitWith, InputError};
+use crate::signals;
+
+/// Changes to a scenario from the command line.
+#[derive(Debug, Default, Clone)]
+pub struct Overrides {
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--duration`.
+    pub duration_s: Option<f64>,
+    /// `--baseline`.
+    pub baseline: bool,
+}
+
+/// Load, override and validate a scenario; returns it with the law's warnings.
+pub fn load(arg: &str, o: &Overrides) -> Result<(Scenario, Vec<String>)> {
+    let src = bundled::resolve(arg)?;
+    let mut s = Scenario::parse(&src.text, &src.path)?;
+    if let Some(seed) = o.seed {
+        s.seed = seed;
+    }
+    if let Some(d) = o.duration_s {
+        s.duration_s = d;
+    }
+    if o.baseline {
+        s.control.baseline = true;
+    }
+    s.validate(&src.path)?;
+    let warnings = agents::control::validate(&s)
+        .map_err(|e| InputError(format!("{}: {e}", src.path.display())))?;
+    Ok((s, warnings))
+}
+
+/// A unique iceoryx2 prefix for a run: parallel runs never see each other.
+pub fn new_prefix() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    format!("fleet{}x{:x}x{}_", std::process::id(), nanos, COUNTER.fetch_add(1, Ordering::Relaxed))
+}
+
+/// Remove everything iceoryx2 left for this prefix: `/dev/shm/<prefix>*` and the files under its
+/// root path. Returns how many entries were removed.
+pub fn cleanup_shm(prefix: &str) -> usize {
+    let mut removed = 0;
+    let mut dirs = vec![PathBuf::from("/dev/shm")];
+    if let Ok(config) = plant::bus::Bus::config(prefix) {
+        dirs.push(PathBuf::from(config.global.root_path().to_string()));
+    }
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let path = e.path();
+            let name = e.file_name().to_string_lossy().to_string();
+            let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+            if name.starts_with(prefix) {
+                let ok = if is_dir { fs::remove_dir_all(&path).is_ok() } else { fs::remove_file(&path).is_ok() };
+                removed += ok as usize;
+            } else if is_dir && !dir.starts_with("/dev/shm") {
+                dirs.push(path);
+            }
+        }
+    }
+    removed
+}
+
+/// How a run ended.
+#[derive(Debug)]
+pub struct Finished {
+    /// The MCAP log.
+    pub log: PathBuf,
+    /// Wall time of the run.
+    pub wall: Duration,
+    /// Set when the run did not end normally.
+    pub failure: Option<String>,
+    /// The signal that interrupted it.
+    pub signal: Option<i32>,
+}
+
+struct Proc {
+    name: String,
+    child: Child,
+    stderr: PathBuf,
+    status: Option<ExitStatus>,
+}
+
+impl Proc {
+    fn stderr_tail(&self) -> String {
+        let Ok(mut f) = fs::File::open(&self.stderr) else { return String::new() };
+        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+        let _ = f.seek(SeekFrom::Start(len.saturating_sub(2000)));
+        let mut s = String::new();
+        let _ = f.read_to_string(&mut s);
+        s
+    }
+}
+
+/// Options of a launch.
+#[derive(Debug, Clone, Default)]
+pub struct LaunchOptions {
+    /// Pace at wall-clock speed.
+    pub realtime: bool,
+    /// Keep the run directory (children's stderr, resolved scenario).
+    pub keep_run_dir: bool,
+    /// Print children's stderr tails on failure.
+    pub quiet: bool,
+}
+
+/// Run a validated scenario as a fleet of processes, writing `out`.
+pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
+    signals::install();
+    let prefix = new_prefix();
+    let run_dir = std::env::temp_dir().join(format!("{prefix}run"));
+    fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let scenario_file = run_dir.join("scenario.json");
+    fs::write(&scenario_file, serde_json::to_vec_pretty(s)?).context("writing the resolved scenario")?;
+    let result = supervise(s, out, opts, &prefix, &run_dir, &scenario_file);
+    cleanup_shm(&prefix);
+    if !opts.keep_run_dir {
+        let _ = fs::remove_dir_all(&run_dir);
+    }
+    result
+}
+
+fn spawn(exe: &Path, role: &str, extra: &[String], prefix: &str, scenario_file: &Path, run_dir: &Path, label: &str) -> Result<Proc> {
+    let stderr = run_dir.join(format!("{}.stderr", label.replace(' ', "-")));
+    let err_file = fs::File::create(&stderr)?;
+    let mut cmd = Command::new(exe);
+    cmd.arg(role)
+        .args(extra)
+        .arg("--prefix")
+        .arg(prefix)
+        .arg("--scenario")
+        .arg(scenario_file)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(err_file);
+    let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
+    Ok(Proc { name: label.into(), child, stderr, status: None })
+}
+
+fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_dir: &Path, scenario_file: &Path) -> Result<Finished> {
+    let exe = std::env::current_exe().context("locating the fleet binary")?;
+    let start = Instant::now();
+    let mut procs = Vec::new();
+    let out_s = out.to_string_lossy().to_string();
+    procs.push(spawn(&exe, "recorder", &["--out".into(), out_s], prefix, scenario_file, run_dir, "recorder")?);
+    procs.push(spawn(&exe, "channel", &[], prefix, scenario_file, run_dir, "channel")?);
+    let ids: Vec<VehicleId> = s.vehicle_ids();
+    for &id in &ids {
+        let name = vehicle_name(id);
+        let label = if id == LEADER { "agent L".to_string() } else { format!("agent {name}") };
+        procs.push(spawn(&exe, "agent", &["--vehicle".into(), name], prefix, scenario_file, run_dir, &label)?);
+    }
+    let mut plant_extra = Vec::new();
+    if opts.realtime {
+        plant_extra.push("--realtime".to_string());
+    }
+    procs.push(spawn(&exe, "plant", &plant_extra, prefix, scenario_file, run_dir, "plant")?);
+
+    let mut failure: Option<String> = None;
+    let mut signal: Option<i32> = None;
+    let mut terminating_since: Option<Instant> = None;
+    // Time for the processes to finish on their own after the plant's last tick (the recorder
+    // may still be writing) or after SIGTERM.
+    let grace = Duration::from_secs(20);
+    loop {
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            if let Some(st) = p.child.try_wait()? {
+                p.status = Some(st);
+                if !st.success() && failure.is_none() && terminating_since.is_none() {
+                    failure = Some(format!("{} {}", p.name, describe(st)));
+                }
+            }
+        }
+        if signal.is_none() {
+            if let Some(sig) = signals::received() {
+                signal = Some(sig);
+            }
+        }
+        let all_done = procs.iter().all(|p| p.status.is_some());
+        if all_done {
+            break;
+        }
+        let must_stop = failure.is_some() || signal.is_some();
+        if must_stop && terminating_since.is_none() {
+            terminating_since = Some(Instant::now());
+            for p in procs.iter().filter(|p| p.status.is_none()) {
+                // SAFETY: plain kill(2) on our own child's pid.
+                unsafe { libc::kill(p.child.id() as i32, libc::SIGTERM) };
+            }
+        }
+        if let Some(since) = terminating_since {
+            if since.elapsed() > Duration::from_secs(5) {
+                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                    let _ = p.child.kill();
+                }
+            }
+        } else {
+            let plant_done = procs.last().is_some_and(|p| p.status.is_some());
+            if plant_done && terminating_since.is_none() {
+                // The plant ended normally: the others end by themselves, give them time.
+                let t0 = Instant::now();
+                while procs.iter_mut().any(|p| p.status.is_none() && p.child.try_wait().ok().flatten().is_none()) {
+                    if t0.elapsed() > grace {
+                        failure.get_or_insert_with(|| "processes did not end after the plant's last tick".into());
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                    if let Ok(Some(st)) = p.child.try_wait() {
+                        p.status = Some(st);
+                        if !st.success() && failure.is_none() {
+                            failure = Some(format!("{} {}", p.name, describe(st)));
+                        }
+                    }
+                }
+                if failure.is_some() {
+                    terminating_since = Some(Instant::now());
+                    for p in procs.iter().filter(|p| p.status.is_none()) {
+                        unsafe { libc::kill(p.child.id() as i32, libc::SIGTERM) };
+                    }
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    if failure.is_some() && signal.is_none() && !opts.quiet {
+        for p in &procs {
+            let tail = p.stderr_tail();
+            if !tail.trim().is_empty() {
+                eprintln!("--- {} ({}) stderr:\n{}", p.name, p.status.map(describe).unwrap_or_default(), tail.trim_end());
+            }
+        }
+    }
+    let wall = start.elapsed();
+    let recorder_ok = procs[0].status.is_some_and(|s| s.success());
+    if !recorder_ok && failure.is_none() {
+        failure = Some(format!("recorder {}", procs[0].status.map(describe).unwrap_or_default()));
+    }
+    Ok(Finished { log: out.to_path_buf(), wall, failure, signal })
+}
+
+fn describe(st: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (st.code(), st.signal()) {
+        (Some(0), _) => "exited normally".into(),
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(sig)) => format!("was killed by signal {sig}"),
+        _ => "ended".into(),
+    }
+}
+
+/// Turn an interrupted or failed run into the documented error (exit status).
+pub fn outcome(f: &Finished) -> Result<()> {
+    if let Some(sig) = f.signal {
+        let code = 128 + sig;
+        return Err(ExitWith(code, format!("interrupted by signal {sig}; log finished at {}", f.log.display())).into());
+    }
+    if let Some(why) = &f.failure {
+        bail!("run failed: {why} (log: {})", f.log.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,120 @@
+//! Bad input: each ends with exit status 2, a message naming the key or line, and no panic.
+
+use crate::util::{TempDir, describe, fleet, shm_entries};
+
+const GOOD: &str = r#"
+name = "t"
+duration_s = 1.0
+[leader]
+path = { kind = "circle", speed = 1.35, omega = 0.5, start = [0.0, -2.7] }
+[[followers]]
+id = 1
+offset = [0.0, 0.5]
+[[followers]]
+id = 2
+offset = [0.0, -0.5]
+"#;
+
+fn check_fails(name: &str, text: Option<&str>, must_mention: &[&str]) {
+    let dir = TempDir::new(name);
+    let file = dir.path("s.toml");
+    if let Some(text) = text {
+        std::fs::write(&file, text).unwrap();
+    }
+    let f = file.to_string_lossy().to_string();
+    for cmd in ["check", "run"] {
+        let args = [cmd, f.as_str()];
+        let out = fleet(&dir.0, &args);
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert_eq!(out.status.code(), Some(2), "{}", describe(&args, &out));
+        assert!(!err.contains("panicked"), "{}", describe(&args, &out));
+        for m in must_mention {
+            assert!(err.contains(m), "stderr should mention {m:?}:\n{}", describe(&args, &out));
+        }
+    }
+}
+
+#[test]
+fn the_good_scenario_passes_check() {
+    let dir = TempDir::new("good");
+    std::fs::write(dir.path("s.toml"), GOOD).unwrap();
+    let out = fleet(&dir.0, &["check", "s.toml"]);
+    assert!(out.status.success(), "{}", describe(&["check"], &out));
+}
+
+#[test]
+fn missing_file() {
+    check_fails("missing", None, &["s.toml", "No such file"]);
+}
+
+#[test]
+fn broken_toml_names_the_line() {
+    let text = GOOD.replace("duration_s = 1.0", "duration_s = = 1.0");
+    check_fails("broken", Some(&text), &["s.toml:3:"]);
+}
+
+#[test]
+fn wrong_type_names_the_key_and_line() {
+    let text = GOOD.replace("duration_s = 1.0", "duration_s = \"long\"");
+    check_fails("wrongtype", Some(&text), &["s.toml:3:", "invalid type"]);
+}
+
+#[test]
+fn unknown_key_is_refused() {
+    let text = GOOD.replace("duration_s = 1.0", "duration_s = 1.0\nduraton = 3");
+    check_fails("unknown", Some(&text), &["s.toml:4:", "unknown field `duraton`"]);
+}
+
+#[test]
+fn unknown_gain_is_refused() {
+    let text = format!("{GOOD}\n[control]\nlaw = \"formation\"\ngains = {{ k_nonsense = 1.0 }}\n");
+    check_fails("unknowngain", Some(&text), &["k_nonsense"]);
+}
+
+#[test]
+fn unknown_law_is_refused() {
+    let text = format!("{GOOD}\n[control]\nlaw = \"pid\"\n");
+    check_fails("unknownlaw", Some(&text), &["pid"]);
+}
+
+#[test]
+fn impossible_graph_is_refused() {
+    // Follower 2 hears only follower 1 and follower 1 hears only follower 2: nobody hears the
+    // leader, so L_m + B is singular.
+    let text = format!("{GOOD}\n[graph]\na = [[0, 1], [1, 0]]\nb = [0, 0]\n");
+    check_fails("graph", Some(&text), &["graph", "spanning tree"]);
+}
+
+#[test]
+fn nan_is_refused() {
+    let text = GOOD.replace("duration_s = 1.0", "duration_s = nan");
+    check_fails("nan", Some(&text), &["duration_s"]);
+}
+
+#[test]
+fn a_failed_run_leaves_no_shared_memory() {
+    let dir = TempDir::new("noshm");
+    std::fs::write(dir.path("s.toml"), GOOD.replace("id = 2", "id = 3")).unwrap();
+    let child = std::process::Command::new(crate::util::bin())
+        .args(["run", "s.toml"])
+        .current_dir(&dir.0)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("followers"));
+    // A run's prefix is fleet<launcher pid>x…
+    let left = shm_entries(&format!("fleet{pid}x"));
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+#[test]
+fn scenarios_lists_the_bundled_ones() {
+    let dir = TempDir::new("list");
+    let out = fleet(&dir.0, &["scenarios"]);
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("ch3-formation"), "{s}");
+}

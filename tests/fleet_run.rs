@@ -1,0 +1,147 @@
+//! `fleet run` as real processes.
+
+use std::collections::BTreeSet;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::util::{TempDir, bin, describe, fleet_ok, messages, python_validate, report, shm_entries};
+
+/// The topics every run's log must hold.
+const TOPICS: &[&str] = &[
+    "/plant/vehicles/1/state",
+    "/plant/vehicles/2/state",
+    "/agents/1/reference",
+    "/agents/2/diagnostics",
+    "/channel/links/L_1",
+    "/channel/links/1_2",
+    "/channel/links/2_1",
+    "/events",
+    "/scene",
+    "/tf",
+];
+
+/// Command lines of the live processes of the run started by launcher `pid`.
+fn roles_of(pid: u32) -> BTreeSet<String> {
+    let prefix = format!("fleet{pid}x");
+    let mut roles = BTreeSet::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).to_string()).collect();
+        if args.iter().any(|a| a.starts_with(&prefix)) && args.len() > 1 {
+            let mut role = args[1].clone();
+            if role == "agent" {
+                if let Some(i) = args.iter().position(|a| a == "--vehicle") {
+                    role = format!("agent {}", args[i + 1]);
+                }
+            }
+            roles.insert(role);
+        }
+    }
+    roles
+}
+
+#[test]
+fn default_run_is_a_fleet_of_processes_with_a_valid_log() {
+    let dir = TempDir::new("default");
+    let started = Instant::now();
+    let child = Command::new(bin())
+        .args(["run", "--out", "default.mcap"])
+        .current_dir(&dir.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // While it runs, every role is its own OS process.
+    let mut seen = BTreeSet::new();
+    while started.elapsed() < Duration::from_secs(20) && seen.len() < 6 {
+        seen.extend(roles_of(pid));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", describe(&["run"], &out));
+    let want: BTreeSet<String> =
+        ["plant", "channel", "recorder", "agent L", "agent 1", "agent 2"].iter().map(|s| s.to_string()).collect();
+    assert_eq!(seen, want, "processes seen during the run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("default.mcap"), "prints the log's path:\n{stdout}");
+    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+
+    let log = dir.path("default.mcap");
+    let counts = python_validate(&log);
+    for t in TOPICS {
+        assert!(counts["topics"][*t].as_u64().unwrap_or(0) > 0, "topic {t} missing: {counts}");
+    }
+
+    // The report: its fields, and its numbers agree with the log.
+    let r = report(&dir.0, &log);
+    for key in ["scenario", "seed", "duration_s", "ticks", "vehicles", "min_separation_m", "faults", "messages", "dropped_messages"] {
+        assert!(r.get(key).is_some(), "report lacks {key}: {r}");
+    }
+    assert_eq!(r["ticks"].as_u64(), Some(30_000));
+    assert_eq!(r["dropped_messages"].as_u64(), Some(0));
+    for v in r["vehicles"].as_array().unwrap() {
+        for key in ["id", "role", "excluded", "excluded_at_s", "rms_error_m", "max_error_m", "final_error_m"] {
+            assert!(v.get(key).is_some(), "vehicle entry lacks {key}: {v}");
+        }
+        if v["role"] == "follower" {
+            let rms = v["rms_error_m"].as_f64().unwrap();
+            assert!(rms < 0.05, "follower {} RMS error after 10 s is {rms} m", v["id"]);
+        }
+    }
+    assert!(r["min_separation_m"].as_f64().unwrap() > 0.3);
+    for (topic, n) in r["messages"].as_object().unwrap() {
+        assert_eq!(counts["topics"][topic].as_u64(), n.as_u64(), "count of {topic}");
+    }
+}
+
+fn short_run(dir: &TempDir, out: &str, seed: &str) -> Vec<(String, u64, Vec<u8>)> {
+    fleet_ok(&dir.0, &["run", "--duration", "2", "--seed", seed, "--out", out]);
+    messages(&dir.path(out))
+}
+
+#[test]
+fn same_seed_same_log_other_seed_differs() {
+    let dir = TempDir::new("determinism");
+    let a = short_run(&dir, "a.mcap", "7");
+    let b = short_run(&dir, "b.mcap", "7");
+    let c = short_run(&dir, "c.mcap", "8");
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(x == y, "message {i} differs: {} @{} vs {} @{}", x.0, x.1, y.0, y.1);
+    }
+    // Noise is random: the states and the diagnostics must differ with another seed.
+    let differs = |topic: &str| {
+        a.iter().zip(&c).any(|(x, y)| x.0 == topic && y.0 == topic && x.2 != y.2)
+    };
+    assert_eq!(a.len(), c.len());
+    assert!(differs("/agents/1/diagnostics"), "seed changes nothing in the controllers' view");
+}
+
+#[test]
+fn two_fleets_at_once_do_not_see_each_other() {
+    let dir = TempDir::new("parallel");
+    let spawn = |out: &str, seed: &str| {
+        Command::new(bin())
+            .args(["run", "--duration", "3", "--seed", seed, "--out", out])
+            .current_dir(&dir.0)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let a = spawn("a.mcap", "1");
+    let b = spawn("b.mcap", "1");
+    let (pa, pb) = (a.id(), b.id());
+    let oa = a.wait_with_output().unwrap();
+    let ob = b.wait_with_output().unwrap();
+    assert!(oa.status.success(), "{}", describe(&["run a"], &oa));
+    assert!(ob.status.success(), "{}", describe(&["run b"], &ob));
+    // Same scenario and seed run side by side: each log is complete and they are identical,
+    // which they would not be if one fleet had heard the other.
+    let ma = messages(&dir.path("a.mcap"));
+    let mb = messages(&dir.path("b.mcap"));
+    assert_eq!(ma, mb);
+    assert!(shm_entries(&format!("fleet{pa}x")).is_empty());
+    assert!(shm_entries(&format!("fleet{pb}x")).is_empty());
+}

@@ -1,0 +1,118 @@
+//! Test helpers. Each test gets its own directory; the binary is the one cargo built.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The fleet binary under test.
+pub fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_fleet"))
+}
+
+/// The repository root (scenarios/ lives there).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh directory for one test, removed on drop unless the test failed.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("fleet-test-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.0.join(file)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// Run `fleet ARGS` in `dir` and wait for it.
+pub fn fleet(dir: &Path, args: &[&str]) -> Output {
+    let out = Command::new(bin()).args(args).current_dir(dir).output().expect("spawn fleet");
+    out
+}
+
+/// Describe an output for a failure message: the command, status, stdout, stderr.
+pub fn describe(args: &[&str], out: &Output) -> String {
+    format!(
+        "fleet {}\nstatus: {:?}\n--- stdout:\n{}\n--- stderr:\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Run and assert success.
+pub fn fleet_ok(dir: &Path, args: &[&str]) -> Output {
+    let out = fleet(dir, args);
+    assert!(out.status.success(), "{}", describe(args, &out));
+    out
+}
+
+/// Entries in /dev/shm (and iceoryx2's root dir) whose name starts with `prefix`.
+pub fn shm_entries(prefix: &str) -> Vec<String> {
+    let mut v = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        walk(Path::new(dir), prefix, &mut v);
+    }
+    v
+}
+
+fn walk(dir: &Path, prefix: &str, v: &mut Vec<String>) {
+    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.starts_with(prefix) {
+            v.push(e.path().display().to_string());
+        } else if e.file_type().map(|t| t.is_dir()).unwrap_or(false) && !dir.starts_with("/dev/shm") {
+            walk(&e.path(), prefix, v);
+        }
+    }
+}
+
+/// Every message of an MCAP file as (topic, log_time, bytes), in file order.
+pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mcap::MessageStream::new(&bytes)
+        .expect("mcap stream")
+        .map(|m| {
+            let m = m.expect("valid message");
+            (m.channel.topic.clone(), m.log_time, m.data.to_vec())
+        })
+        .collect()
+}
+
+/// Decode the whole file with the official Python reader (the `mcap` package); returns its
+/// JSON summary `{topic: count}` plus `"_summary": bool`.
+pub fn python_validate(path: &Path) -> serde_json::Value {
+    let script = root().join("recorder/tests/validate_mcap.py");
+    let out = Command::new("python3").arg(&script).arg(path).output().expect("python3");
+    assert!(
+        out.status.success(),
+        "python mcap reader failed on {}:\n{}\n{}",
+        path.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("validator prints JSON")
+}
+
+/// `fleet report --json FILE`.
+pub fn report(dir: &Path, log: &Path) -> serde_json::Value {
+    let l = log.to_string_lossy().to_string();
+    let out = fleet_ok(dir, &["report", "--json", &l]);
+    serde_json::from_slice(&out.stdout).expect("report is JSON")
+}
