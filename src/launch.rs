@@ -137,6 +137,12 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
         fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
     }
     let scenario_file = run_dir.join("scenario.json");
+    let mut s = s.clone();
+    if opts.realtime {
+        // At wall-clock pace a controller has ten control periods (at least 10 ms) to answer.
+        s.timing.deadline_ms = (10_000.0 * s.timing.control_period_s).max(10.0);
+    }
+    let s = &s;
     fs::write(&scenario_file, serde_json::to_vec_pretty(s)?).context("writing the resolved scenario")?;
     let result = supervise(s, out, opts, &prefix, &run_dir, &scenario_file);
     cleanup_shm(&prefix);

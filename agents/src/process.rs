@@ -59,7 +59,6 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let tick_listener = Ports::listener(&ports.tick, "tick").map_err(bus_err)?;
     let out_pub = publisher(&ports.agent_output, "agents/output").map_err(bus_err)?;
     let events_pub = publisher(&ports.events, "events").map_err(bus_err)?;
-    let plant_inbox = Ports::notifier(&ports.plant_inbox, "plant/inbox").map_err(bus_err)?;
     let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
 
     let mut law: Option<Box<dyn Law>> = if me == LEADER {
@@ -195,7 +194,8 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             events_pub.send_copy(ev).map_err(|e| ice_err(&name, "send", e))?;
         }
         out_pub.send_copy(out).map_err(|e| ice_err(&name, "send", e))?;
-        plant_inbox.notify().map_err(|e| ice_err(&name, "notify", e))?;
+        // Only the channel is woken: it wakes the plant once it has every agent's output, which
+        // saves the plant N wake-ups per tick.
         channel_inbox.notify().map_err(|e| ice_err(&name, "notify", e))?;
         k += 1;
     }

@@ -47,7 +47,11 @@ pub const BRAKE_SPEED_SCALE: f64 = 0.02;
 /// Phase 2: the torque after the faults of `faults` that act at time `t` (s), for commanded
 /// `tau_n` (N·m). Faults of every vehicle may be passed; only their channel, kind, schedule and
 /// signal are read (the caller selects the car's faults).
-pub fn with_faults<'a>(tau_n: [f64; 2], faults: impl IntoIterator<Item = &'a Fault>, t: f64) -> [f64; 2] {
+pub fn with_faults<'a>(
+    tau_n: [f64; 2],
+    faults: impl IntoIterator<Item = &'a Fault>,
+    t: f64,
+) -> [f64; 2] {
     let mut keep = [1.0_f64; 2];
     let mut bias = [0.0_f64; 2];
     let mut dead = [false; 2];
@@ -59,7 +63,13 @@ pub fn with_faults<'a>(tau_n: [f64; 2], faults: impl IntoIterator<Item = &'a Fau
             FaultKind::Additive => bias[j] += f.signal.at(t, f.start_s),
         }
     }
-    std::array::from_fn(|j| if dead[j] { 0.0 } else { keep[j] * tau_n[j] + bias[j] })
+    std::array::from_fn(|j| {
+        if dead[j] {
+            0.0
+        } else {
+            keep[j] * tau_n[j] + bias[j]
+        }
+    })
 }
 
 /// Phases 1–4: the torque the motors deliver at time `t` (s) for commanded `tau_n` (N·m), with
@@ -95,7 +105,12 @@ pub fn resistance(params: &VehicleParams, omega: &Vector2<f64>, motors_on: bool)
 /// `tau` and the other generalized forces `f` acting on state `s`. Nonzero only while ψ is at
 /// (or beyond) ±psi_max, the steering is not already moving back inward, and the free dynamics
 /// would accelerate it outward; λ then makes ẇ = 0 (a stop pushes, never pulls).
-pub fn stop_reaction(params: &VehicleParams, s: &CarState, tau: Vector2<f64>, f: Vector2<f64>) -> Vector2<f64> {
+pub fn stop_reaction(
+    params: &VehicleParams,
+    s: &CarState,
+    tau: Vector2<f64>,
+    f: Vector2<f64>,
+) -> Vector2<f64> {
     let psi = s.q[3];
     if psi.abs() < params.psi_max {
         return Vector2::zeros();
@@ -127,7 +142,11 @@ pub fn enforce_steering_limit(params: &VehicleParams, s: &CarState) -> CarState 
     let side = psi.signum();
     out.q[3] = side * params.psi_max;
     if side * out.omega[1] > 0.0 {
-        if let Some(minv) = params.m_bar(out.q[3]).try_inverse().filter(|m| m[(1, 1)] > 0.0) {
+        if let Some(minv) = params
+            .m_bar(out.q[3])
+            .try_inverse()
+            .filter(|m| m[(1, 1)] > 0.0)
+        {
             let j = -out.omega[1] / minv[(1, 1)];
             out.omega[0] += minv[(0, 1)] * j;
         }
@@ -142,8 +161,24 @@ mod tests {
     use crate::scenario::{ActuatorChannel, Signal};
     use approx::assert_relative_eq;
 
-    fn fault(channel: ActuatorChannel, kind: FaultKind, start_s: f64, end_s: Option<f64>, constant: f64) -> Fault {
-        Fault { vehicle: 1, channel, kind, start_s, end_s, signal: Signal { constant, ..Signal::default() } }
+    fn fault(
+        channel: ActuatorChannel,
+        kind: FaultKind,
+        start_s: f64,
+        end_s: Option<f64>,
+        constant: f64,
+    ) -> Fault {
+        Fault {
+            vehicle: 1,
+            channel,
+            kind,
+            start_s,
+            end_s,
+            signal: Signal {
+                constant,
+                ..Signal::default()
+            },
+        }
     }
 
     const CAP: [f64; 2] = [0.25, 0.1];
@@ -152,11 +187,18 @@ mod tests {
     fn each_fault_kind_acts_as_specified() {
         use ActuatorChannel::*;
         let add = [fault(Drive, FaultKind::Additive, 1.0, Some(2.0), -0.1)];
-        assert_eq!(applied_torque([0.05, 0.02], &add, 0.5, 1.0, CAP, true), [0.05, 0.02]);
+        assert_eq!(
+            applied_torque([0.05, 0.02], &add, 0.5, 1.0, CAP, true),
+            [0.05, 0.02]
+        );
         let a = applied_torque([0.05, 0.02], &add, 1.0, 1.0, CAP, true);
         assert_relative_eq!(a[0], -0.05, epsilon = 1e-15);
         assert_eq!(a[1], 0.02);
-        assert_eq!(applied_torque([0.05, 0.02], &add, 2.0, 1.0, CAP, true), [0.05, 0.02], "ended at end_s");
+        assert_eq!(
+            applied_torque([0.05, 0.02], &add, 2.0, 1.0, CAP, true),
+            [0.05, 0.02],
+            "ended at end_s"
+        );
 
         let mul = [fault(Steering, FaultKind::Multiplicative, 0.0, None, 0.4)];
         let a = applied_torque([0.1, 0.05], &mul, 3.0, 1.0, CAP, true);
@@ -164,31 +206,66 @@ mod tests {
         assert_relative_eq!(a[1], 0.03, epsilon = 1e-15);
         // γ is clamped to [0, 1]: a γ of 1.5 kills the channel, it does not reverse it.
         let over = [fault(Drive, FaultKind::Multiplicative, 0.0, None, 1.5)];
-        assert_eq!(applied_torque([0.1, 0.05], &over, 3.0, 1.0, CAP, true)[0], 0.0);
+        assert_eq!(
+            applied_torque([0.1, 0.05], &over, 3.0, 1.0, CAP, true)[0],
+            0.0
+        );
 
         // Mixed (eq. 4.28 / 5.12): (1 − γ) τ_N + ϑ, multiplicative first.
         let mixed = [
             fault(Drive, FaultKind::Additive, 0.0, None, 0.02),
             fault(Drive, FaultKind::Multiplicative, 0.0, None, 0.4),
         ];
-        assert_relative_eq!(applied_torque([0.1, 0.0], &mixed, 1.0, 1.0, CAP, true)[0], 0.08, epsilon = 1e-15);
+        assert_relative_eq!(
+            applied_torque([0.1, 0.0], &mixed, 1.0, 1.0, CAP, true)[0],
+            0.08,
+            epsilon = 1e-15
+        );
 
         // Severe: nothing on that channel, bias included.
-        let severe = [fault(Drive, FaultKind::Severe, 0.0, None, 0.0), fault(Drive, FaultKind::Additive, 0.0, None, 0.1)];
-        assert_eq!(applied_torque([0.2, 0.05], &severe, 1.0, 1.0, CAP, true), [0.0, 0.05]);
+        let severe = [
+            fault(Drive, FaultKind::Severe, 0.0, None, 0.0),
+            fault(Drive, FaultKind::Additive, 0.0, None, 0.1),
+        ];
+        assert_eq!(
+            applied_torque([0.2, 0.05], &severe, 1.0, 1.0, CAP, true),
+            [0.0, 0.05]
+        );
 
         // Motors off: zero, and the fault no longer acts.
-        assert_eq!(applied_torque([0.2, 0.05], &add, 1.5, 1.0, CAP, false), [0.0, 0.0]);
+        assert_eq!(
+            applied_torque([0.2, 0.05], &add, 1.5, 1.0, CAP, false),
+            [0.0, 0.0]
+        );
     }
 
     #[test]
     fn gain_then_saturation() {
-        assert_eq!(applied_torque([1.0, -0.5], &[], 0.0, 1.0, CAP, true), [0.25, -0.1]);
-        assert_relative_eq!(applied_torque([0.1, 0.0], &[], 0.0, 0.8, CAP, true)[0], 0.08, epsilon = 1e-15);
+        assert_eq!(
+            applied_torque([1.0, -0.5], &[], 0.0, 1.0, CAP, true),
+            [0.25, -0.1]
+        );
+        assert_relative_eq!(
+            applied_torque([0.1, 0.0], &[], 0.0, 0.8, CAP, true)[0],
+            0.08,
+            epsilon = 1e-15
+        );
         // Saturation comes after the gain and after the faults: a bias beyond capacity is clipped.
-        let bias = [fault(ActuatorChannel::Drive, FaultKind::Additive, 0.0, None, -0.5)];
-        assert_eq!(applied_torque([0.1, 0.0], &bias, 1.0, 1.0, CAP, true)[0], -0.25);
-        assert_eq!(applied_torque([0.3, 0.0], &[], 0.0, 0.5, CAP, true)[0], 0.15);
+        let bias = [fault(
+            ActuatorChannel::Drive,
+            FaultKind::Additive,
+            0.0,
+            None,
+            -0.5,
+        )];
+        assert_eq!(
+            applied_torque([0.1, 0.0], &bias, 1.0, 1.0, CAP, true)[0],
+            -0.25
+        );
+        assert_eq!(
+            applied_torque([0.3, 0.0], &[], 0.0, 0.5, CAP, true)[0],
+            0.15
+        );
     }
 
     #[test]
@@ -207,13 +284,19 @@ mod tests {
         assert!(r[1] < 0.0);
         assert_relative_eq!(p.omega_dot(s.q[3], s.omega, tau, r)[1], 0.0, epsilon = 1e-9);
         // Pulled inward: the stop does nothing.
-        assert_eq!(stop_reaction(&p, &s, -tau, Vector2::zeros()), Vector2::zeros());
+        assert_eq!(
+            stop_reaction(&p, &s, -tau, Vector2::zeros()),
+            Vector2::zeros()
+        );
 
         // Beyond the stop moving outward: clamped and stopped.
         let s = CarState::new(0.0, 0.0, 0.0, -p.psi_max - 0.01, 1.0, -0.3);
         let e = enforce_steering_limit(&p, &s);
         assert_eq!(e.q[3], -p.psi_max);
         assert_eq!(e.omega[1], 0.0);
-        assert!(p.energy(e.q[3], e.omega) <= p.energy(-p.psi_max, s.omega), "an inelastic stop dissipates");
+        assert!(
+            p.energy(e.q[3], e.omega) <= p.energy(-p.psi_max, s.omega),
+            "an inelastic stop dissipates"
+        );
     }
 }

@@ -7,9 +7,15 @@
 
 #![deny(missing_docs)]
 
+pub mod actuator;
 pub mod bus;
+pub mod integrate;
+pub mod measure;
 pub mod model;
+pub mod process;
 pub mod scenario;
+pub mod sim;
 
 pub use model::{Coriolis, VehicleParams};
 pub use scenario::{Scenario, ScenarioError};
+pub use sim::Sim;

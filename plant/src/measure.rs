@@ -65,18 +65,38 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn noise() -> Noise {
-        Noise { position_m: 0.002, angle_rad: 0.003, speed_mps: 0.005, steer_rate_radps: 0.02 }
+        Noise {
+            position_m: 0.002,
+            angle_rad: 0.003,
+            speed_mps: 0.005,
+            steer_rate_radps: 0.02,
+        }
     }
 
     #[test]
     fn repeats_per_seed_vehicle_tick() {
         let n = noise();
         assert_eq!(sample(&n, 7, 2, 1234), sample(&n, 7, 2, 1234));
-        assert_ne!(sample(&n, 7, 2, 1234), sample(&n, 8, 2, 1234), "another seed");
-        assert_ne!(sample(&n, 7, 2, 1234), sample(&n, 7, 3, 1234), "another vehicle");
-        assert_ne!(sample(&n, 7, 2, 1234), sample(&n, 7, 2, 1235), "another tick");
+        assert_ne!(
+            sample(&n, 7, 2, 1234),
+            sample(&n, 8, 2, 1234),
+            "another seed"
+        );
+        assert_ne!(
+            sample(&n, 7, 2, 1234),
+            sample(&n, 7, 3, 1234),
+            "another vehicle"
+        );
+        assert_ne!(
+            sample(&n, 7, 2, 1234),
+            sample(&n, 7, 2, 1235),
+            "another tick"
+        );
         // A zero standard deviation zeroes its component and leaves the others as they were.
-        let quiet = Noise { angle_rad: 0.0, ..n.clone() };
+        let quiet = Noise {
+            angle_rad: 0.0,
+            ..n.clone()
+        };
         let (a, b) = (sample(&n, 7, 2, 9), sample(&quiet, 7, 2, 9));
         assert_eq!((b[2], b[3]), (0.0, 0.0));
         assert_eq!((a[0], a[1], a[4], a[5]), (b[0], b[1], b[4], b[5]));
@@ -85,20 +105,31 @@ mod tests {
     #[test]
     fn sample_std_matches_configured() {
         let n = noise();
-        let sd = [n.position_m, n.position_m, n.angle_rad, n.angle_rad, n.speed_mps, n.steer_rate_radps];
+        let sd = [
+            n.position_m,
+            n.position_m,
+            n.angle_rad,
+            n.angle_rad,
+            n.speed_mps,
+            n.steer_rate_radps,
+        ];
         let draws: Vec<[f64; 6]> = (0..20_000).map(|k| sample(&n, 1, 1, k)).collect();
         for (j, want) in sd.iter().enumerate() {
             let xs: Vec<f64> = draws.iter().map(|d| d[j]).collect();
             let mean = xs.iter().sum::<f64>() / xs.len() as f64;
             let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len() - 1) as f64;
             let got = var.sqrt();
-            eprintln!("component {j}: sample std {got:.6} vs {want} ({:+.2} %), mean {mean:+.2e}", 100.0 * (got / want - 1.0));
+            eprintln!(
+                "component {j}: sample std {got:.6} vs {want} ({:+.2} %), mean {mean:+.2e}",
+                100.0 * (got / want - 1.0)
+            );
             assert_relative_eq!(got, *want, max_relative = 0.05);
             assert!(mean.abs() < 0.05 * want, "mean {mean}");
         }
         // Neighbouring vehicles' streams are uncorrelated.
         let other: Vec<f64> = (0..20_000).map(|k| sample(&n, 1, 2, k)[0]).collect();
-        let corr = draws.iter().zip(&other).map(|(a, b)| a[0] * b).sum::<f64>() / (20_000.0 * n.position_m * n.position_m);
+        let corr = draws.iter().zip(&other).map(|(a, b)| a[0] * b).sum::<f64>()
+            / (20_000.0 * n.position_m * n.position_m);
         assert!(corr.abs() < 0.05, "correlation {corr}");
     }
 }

@@ -27,7 +27,7 @@ pub enum Coriolis {
 }
 
 /// Physical parameters of one car. Defaults are the thesis' QCar values (chapter 3 experiment)
-/// plus the ones it does not give, chosen as documented in `docs/thesis-map.md`.
+/// plus the ones it does not give, chosen as documented in `docs/plant.md`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
@@ -48,7 +48,7 @@ pub struct VehicleParams {
     /// I_w, wheel-with-motor inertia acting on the steering coordinate, kg m². Not given: 0.0015
     /// (must stay below I_b for M̄ to be positive definite).
     pub i_w: f64,
-    /// Actuator saturation |τ₁| ≤ tau_max[0] (drive), |τ₂| ≤ tau_max[1] (steering), N·m.
+    /// Actuator saturation: |τ₁| ≤ `tau_max[0]` (drive), |τ₂| ≤ `tau_max[1]` (steering), N·m.
     /// Chapter 3 calls −0.1 N·m about 40 % of the drive's capacity: 0.25.
     pub tau_max: [f64; 2],
     /// Steering-angle limit |ψ| ≤ psi_max, rad (QCar: about 0.5).

@@ -6,9 +6,14 @@
 //! of tick k for the recorder; integrate [t_k, t_{k+1}).
 //!
 //! Services: publishes `measurements`, `truth`, `events`, notifies `tick`; subscribes to
-//! `agents/output` and `channel/links`, waits on `plant/inbox`.
+//! `agents/output` and `channel/links`, waits on `plant/inbox`, which only the channel notifies:
+//! the channel publishes a tick's links once it holds every agent's output of that tick, so one
+//! wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
+//! channel's, so that a late agent is reported by the channel first and the tick still closes.
 
 use std::time::{Duration, Instant};
+
+use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
     AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice, vehicle_name,
@@ -62,18 +67,14 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             && l.number_of_subscribers() >= n_agents + 2
             && ports.truth.dynamic_config().number_of_subscribers() >= 1
             && ports.events.dynamic_config().number_of_subscribers() >= 1
-            && ports.plant_inbox.dynamic_config().number_of_notifiers() >= n_agents + 1
+            && ports.plant_inbox.dynamic_config().number_of_notifiers() >= 1
             && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
     })?;
 
     let mut sim = Sim::new(s);
     let ticks = s.ticks();
     let period = s.timing.control_period_s;
-    let deadline = if opts.realtime {
-        Duration::from_secs_f64((10.0 * period).max(0.01))
-    } else {
-        Duration::from_secs_f64(s.timing.deadline_ms / 1000.0)
-    };
+    let deadline = Duration::from_secs_f64(s.timing.deadline_ms / 1000.0) * 2;
     let mut seq = 0u32;
     let emit = |e: Event, seq: &mut u32| -> Result<(), BusError> {
         let mut e = e;

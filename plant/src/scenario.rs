@@ -91,7 +91,7 @@ pub struct Timing {
     pub control_period_s: f64,
     /// Wall-clock time the plant waits for a controller's command before that car's motors go
     /// off for the tick, ms (default 2000). Generous, so that a loaded machine never changes a
-    /// run's outcome; `--realtime` tightens it to one control period.
+    /// run's outcome; `--realtime` tightens it to ten control periods (at least 10 ms).
     pub deadline_ms: f64,
 }
 
@@ -688,9 +688,9 @@ impl Scenario {
                 reached[i] = true;
             }
             while let Some(j) = frontier.pop() {
-                for i in 0..n {
-                    if g.a[i][j] != 0.0 && !reached[i] {
-                        reached[i] = true;
+                for (i, r) in reached.iter_mut().enumerate() {
+                    if g.a[i][j] != 0.0 && !*r {
+                        *r = true;
                         frontier.push(i);
                     }
                 }
@@ -709,7 +709,7 @@ impl Scenario {
             if !ids.contains(&f.vehicle) {
                 return Err(bad(&format!("faults[{k}].vehicle"), format!("no follower {}", f.vehicle)));
             }
-            if !(f.start_s.is_finite() && f.start_s >= 0.0) || f.end_s.is_some_and(|e| !(e > f.start_s)) {
+            if !(f.start_s.is_finite() && f.start_s >= 0.0) || f.end_s.is_some_and(|e| e.partial_cmp(&f.start_s) != Some(std::cmp::Ordering::Greater)) {
                 return Err(bad(&format!("faults[{k}].start_s"), "onset must be ≥ 0 and before end_s".into()));
             }
         }

@@ -1,1 +1,38 @@
-//! recorder
+//! The recorder: one process of a fleet run that listens to everything on the bus and writes
+//! one MCAP file — chunked, zstd-compressed, indexed, with a summary — for Foxglove and for the
+//! official MCAP readers; and the run report, computed back from that file alone.
+//!
+//! - [`process::run`] is the process: it subscribes to the plant's truth, the agents' outputs,
+//!   the channel's links and the events (`fleet/plant/truth`, `fleet/agents/output`,
+//!   `fleet/channel/links`, `fleet/events`, see [`plant::bus`]), never takes part in the
+//!   lock-step, and writes each tick once all of it is in, in a fixed order, so that the same
+//!   scenario and seed give the same log, message for message.
+//! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
+//!   ([`topics`]) and, for the eye, a 3D scene and frame tree ([`scene`], [`foxglove`]).
+//! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
+//!   prints ([`report::table`]) and saves as JSON.
+//!
+//! Log time is simulation time; nothing in the file comes from the wall clock.
+//!
+//! ```no_run
+//! # fn main() -> Result<(), recorder::Error> {
+//! let report = recorder::report(std::path::Path::new("run.mcap"))?;
+//! print!("{}", recorder::table(&report));
+//! # Ok(())
+//! # }
+//! ```
+
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod foxglove;
+pub mod process;
+pub mod report;
+pub mod scene;
+pub mod topics;
+pub mod writer;
+
+pub use error::Error;
+pub use process::run;
+pub use report::{Log, Report, report, table};
+pub use writer::{End, LogWriter, Losses, Summary, TickData};

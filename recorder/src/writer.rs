@@ -1,0 +1,654 @@
+//! The MCAP writer: one file per run, chunked, zstd-compressed, with message indexes and a
+//! summary, readable by Foxglove and by the official MCAP readers.
+//!
+//! Every channel carries JSON (`json` message encoding) described by a JSON schema (`jsonschema`
+//! schema encoding): Foxglove's own for `/scene`, `/tf` and `/events`, the fleet's for the rest
+//! (see [`crate::topics`]). Log time and publish time are both simulation time in ns, t_k = k T_c
+//! for per-tick data and the event's own time for events.
+//!
+//! Nothing from the wall clock, the machine or the process enters the file: the same inputs
+//! written in the same order give the same bytes (compression runs single-threaded for that
+//! reason). Metadata records:
+//!
+//! - `scenario`: `json` → the resolved scenario, as serde_json writes it;
+//! - `run`: `scenario` (name), `seed`, `duration_s`, `ticks`, `control_period_s`;
+//! - `recording` (written by [`LogWriter::finish`]): how the recording ended and what it lost
+//!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `link_gaps`, `incomplete_buckets`,
+//!   `late_samples`, `out_of_range`).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions};
+use plant::bus::{
+    AgentOutput, Event, EventKind, LEADER, LinkSample, Role, TruthState, VehicleId, truth_flags,
+    vehicle_name,
+};
+use plant::scenario::{ActuatorChannel, LeaderKind, Scenario};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+use crate::foxglove::{self, Timestamp};
+use crate::scene::SceneBuilder;
+use crate::topics::{
+    self, DiagnosticsMsg, ErrorMsg, EventMsg, Kinematics, LinkMsg, ReferenceMsg, StateMsg,
+    schema_name,
+};
+
+/// Name of the metadata record holding the scenario.
+pub const META_SCENARIO: &str = "scenario";
+/// Name of the metadata record describing the run.
+pub const META_RUN: &str = "run";
+/// Name of the metadata record describing how the recording ended.
+pub const META_RECORDING: &str = "recording";
+
+/// "No vehicle / no channel" in an [`Event`] (`plant::bus::events::NONE`, not re-exported by
+/// `plant::bus`).
+const NONE: u32 = u32::MAX;
+
+/// Target uncompressed chunk size, bytes.
+const CHUNK_SIZE: u64 = 1 << 20;
+
+/// One tick's data as the recorder collected it. Any part may be missing (empty) when the run
+/// ended early or a process died; what is there is written.
+#[derive(Debug, Clone, Copy)]
+pub struct TickData<'a> {
+    /// k.
+    pub tick: u64,
+    /// t_k, s.
+    pub t: f64,
+    /// The plant's truth, index = vehicle id (only entries flagged simulated are cars).
+    pub truth: &'a [TruthState],
+    /// The agents' outputs, in any order.
+    pub agents: &'a [AgentOutput],
+    /// The channel's links, in the channel's order.
+    pub links: &'a [LinkSample],
+}
+
+/// How a recording ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum End {
+    /// Every tick of the run was written.
+    Complete,
+    /// SIGINT or SIGTERM arrived first.
+    Terminated,
+    /// The plant went away before the last tick.
+    PlantGone,
+    /// The bus failed; what had arrived was written.
+    BusError,
+}
+
+impl End {
+    /// snake_case name, as in the `recording` metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Complete => "complete",
+            Self::Terminated => "terminated",
+            Self::PlantGone => "plant_gone",
+            Self::BusError => "bus_error",
+        }
+    }
+    /// The inverse of [`End::name`].
+    pub fn from_name(s: &str) -> Option<Self> {
+        [
+            Self::Complete,
+            Self::Terminated,
+            Self::PlantGone,
+            Self::BusError,
+        ]
+        .into_iter()
+        .find(|e| e.name() == s)
+    }
+}
+
+/// What a recording lost, by cause.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Losses {
+    /// Ticks missing between the link samples received (the channel's service overwrites the
+    /// oldest samples rather than block a dead agent's neighbours).
+    pub link_gaps: u64,
+    /// Ticks written with a part missing (truth, an agent's output or the links).
+    pub incomplete_buckets: u64,
+    /// Samples that arrived after their tick had been written (or twice), not written.
+    pub late_samples: u64,
+    /// Samples for ticks outside 0…ticks−1, not written (not counted as dropped).
+    pub out_of_range: u64,
+}
+
+impl Losses {
+    /// `link_gaps + incomplete_buckets + late_samples`.
+    pub fn dropped(&self) -> u64 {
+        self.link_gaps + self.incomplete_buckets + self.late_samples
+    }
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Messages written per topic.
+    pub messages: BTreeMap<String, u64>,
+    /// Ticks the run has.
+    pub ticks_expected: u64,
+    /// Ticks written (each with whatever of its data was there).
+    pub ticks_written: u64,
+    /// [`Losses::dropped`].
+    pub dropped: u64,
+    /// By cause.
+    pub losses: Losses,
+    /// How it ended.
+    pub end: End,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct VehicleChannels {
+    state: Option<u16>,
+    reference: u16,
+    diagnostics: u16,
+    error: Option<u16>,
+}
+
+/// Writes a run's log. Per-tick topics are written every `record.every_ticks` ticks, `/scene` and
+/// `/tf` at `record.scene_hz`, events always.
+pub struct LogWriter<W: Write + Seek> {
+    mcap: mcap::Writer<W>,
+    path: PathBuf,
+    law: String,
+    leader_law: String,
+    period_ns: u64,
+    every: u64,
+    scene_every: u64,
+    ticks: u64,
+    leader_car: bool,
+    schema_state: u16,
+    schema_reference: u16,
+    schema_error: u16,
+    schema_link: u16,
+    vehicles: BTreeMap<VehicleId, VehicleChannels>,
+    diag_keys: BTreeMap<VehicleId, Vec<String>>,
+    links: BTreeMap<(VehicleId, VehicleId), u16>,
+    events: u16,
+    events_structured: u16,
+    scene_channel: u16,
+    tf_channel: u16,
+    topic_of: BTreeMap<u16, String>,
+    written: BTreeMap<u16, (u32, u64)>,
+    scene: SceneBuilder,
+    ticks_written: u64,
+    buf: Vec<u8>,
+}
+
+impl LogWriter<BufWriter<File>> {
+    /// Create (truncate) the file at `path` and write the log's header, metadata and channels.
+    pub fn create(path: &Path, scenario: &Scenario) -> Result<Self, Error> {
+        let file = File::create(path).map_err(Error::io(path))?;
+        Self::new(BufWriter::with_capacity(1 << 20, file), scenario, path)
+    }
+}
+
+/// Whether vehicle `id` is a car the plant simulates in this scenario.
+pub fn simulated(s: &Scenario, id: VehicleId) -> bool {
+    if id == LEADER {
+        s.leader.kind == LeaderKind::Car
+    } else {
+        s.follower(id).is_some()
+    }
+}
+
+/// The name of the control law agent `id` runs, which keys [`topics::diag_names`]: as
+/// `agents::control::build` chooses it, the virtual leader's own law for a virtual leader, the
+/// formation law (tracking the path with a zero offset) for a `car` leader, `control.law` for a
+/// follower.
+pub fn law_of(s: &Scenario, id: VehicleId) -> &str {
+    match (id == LEADER, s.leader.kind) {
+        (true, LeaderKind::Virtual) => agents::control::leader::NAME,
+        (true, LeaderKind::Car) => agents::control::formation::NAME,
+        (false, _) => &s.control.law,
+    }
+}
+
+/// The simulation time of tick k, ns: k × round(T_c in ns).
+pub fn tick_nanos(s: &Scenario, tick: u64) -> u64 {
+    tick * period_nanos(s)
+}
+
+fn period_nanos(s: &Scenario) -> u64 {
+    ((s.timing.control_period_s * 1e9).round() as u64).max(1)
+}
+
+/// Ticks between two `/scene` updates: round(1 / (scene_hz T_c)), at least 1.
+pub fn scene_every_ticks(s: &Scenario) -> u64 {
+    ((1.0 / (s.record.scene_hz * s.timing.control_period_s)).round() as u64).max(1)
+}
+
+fn name_of(v: u32) -> Option<String> {
+    (v != NONE).then(|| vehicle_name(v))
+}
+
+fn channel_name(c: u32) -> Option<String> {
+    match c {
+        0 => Some(ActuatorChannel::Drive.name().into()),
+        1 => Some(ActuatorChannel::Steering.name().into()),
+        NONE => None,
+        other => Some(format!("input {other}")),
+    }
+}
+
+/// The process an event came from, as foxglove.Log's `name`: `plant`, `agent 2`, `agent L`, …
+pub fn event_source_name(e: &Event) -> String {
+    let role = Role::from_u32(e.role);
+    match (role, e.source) {
+        (Role::Agent, s) if s != NONE => format!("agent {}", vehicle_name(s)),
+        _ => role.name().into(),
+    }
+}
+
+impl<W: Write + Seek> LogWriter<W> {
+    /// Start a log on `w` for `scenario`; `path` only names the file in errors.
+    pub fn new(w: W, scenario: &Scenario, path: &Path) -> Result<Self, Error> {
+        let opts = WriteOptions::new()
+            .compression(Some(Compression::Zstd))
+            .library(format!(
+                "fleet-recorder/{} ({})",
+                env!("CARGO_PKG_VERSION"),
+                mcap::LIBRARY_IDENTIFIER
+            ))
+            .chunk_size(Some(CHUNK_SIZE))
+            // IMPORTANT: multi-threaded zstd output depends on the thread count, i.e. on the
+            // machine; single-threaded output depends only on the input.
+            .compression_threads(0);
+        let mut mcap = opts.create(w).map_err(Error::mcap(path))?;
+        let m = Error::mcap(path);
+        let scenario_json = serde_json::to_string(scenario)
+            .map_err(|e| Error::format(path, format!("scenario as JSON: {e}")))?;
+        let meta = |name: &str, pairs: &[(&str, String)]| Metadata {
+            name: name.into(),
+            metadata: pairs
+                .iter()
+                .map(|(k, v)| ((*k).to_string(), v.clone()))
+                .collect(),
+        };
+        let run = meta(
+            META_RUN,
+            &[
+                ("scenario", scenario.name.clone()),
+                ("seed", scenario.seed.to_string()),
+                ("duration_s", scenario.duration_s.to_string()),
+                ("ticks", scenario.ticks().to_string()),
+                (
+                    "control_period_s",
+                    scenario.timing.control_period_s.to_string(),
+                ),
+            ],
+        );
+        let res = (|| {
+            mcap.write_metadata(&meta(META_SCENARIO, &[("json", scenario_json)]))?;
+            mcap.write_metadata(&run)?;
+            Ok::<_, mcap::McapError>(())
+        })();
+        res.map_err(m)?;
+
+        let mut w = Self {
+            mcap,
+            path: path.into(),
+            law: scenario.control.law.clone(),
+            leader_law: law_of(scenario, LEADER).to_string(),
+            period_ns: period_nanos(scenario),
+            every: scenario.record.every_ticks.max(1),
+            scene_every: scene_every_ticks(scenario),
+            ticks: scenario.ticks(),
+            leader_car: scenario.leader.kind == LeaderKind::Car,
+            schema_state: 0,
+            schema_reference: 0,
+            schema_error: 0,
+            schema_link: 0,
+            vehicles: BTreeMap::new(),
+            diag_keys: BTreeMap::new(),
+            links: BTreeMap::new(),
+            events: 0,
+            events_structured: 0,
+            scene_channel: 0,
+            tf_channel: 0,
+            topic_of: BTreeMap::new(),
+            written: BTreeMap::new(),
+            scene: SceneBuilder::new(scenario),
+            ticks_written: 0,
+            buf: Vec::with_capacity(1 << 16),
+        };
+        w.schema_state = w.schema(schema_name::STATE, &topics::state_schema())?;
+        w.schema_reference = w.schema(schema_name::REFERENCE, &topics::reference_schema())?;
+        w.schema_error = w.schema(schema_name::ERROR, &topics::error_schema())?;
+        w.schema_link = w.schema(schema_name::LINK, &topics::link_schema())?;
+        // Channels in a fixed order: per vehicle by id its state (cars), reference,
+        // diagnostics and error (cars); the links in the scenario's order; events; scene.
+        let ids = scenario.vehicle_ids();
+        for &id in &ids {
+            w.vehicle(id, Some(law_of(scenario, id)), simulated(scenario, id))?;
+        }
+        for (from, to) in scenario.links() {
+            w.link_channel(from, to)?;
+        }
+        let log = w.schema(foxglove::LOG, foxglove::LOG_SCHEMA)?;
+        w.events = w.channel(log, topics::EVENTS, BTreeMap::new())?;
+        let ev = w.schema(schema_name::EVENT, &topics::event_schema())?;
+        w.events_structured = w.channel(ev, topics::EVENTS_STRUCTURED, BTreeMap::new())?;
+        let scene = w.schema(foxglove::SCENE_UPDATE, foxglove::SCENE_UPDATE_SCHEMA)?;
+        w.scene_channel = w.channel(scene, topics::SCENE, BTreeMap::new())?;
+        let tf = w.schema(
+            foxglove::FRAME_TRANSFORMS,
+            foxglove::FRAME_TRANSFORMS_SCHEMA,
+        )?;
+        w.tf_channel = w.channel(tf, topics::TF, BTreeMap::new())?;
+        Ok(w)
+    }
+
+    fn schema(&mut self, name: &str, text: &str) -> Result<u16, Error> {
+        self.mcap
+            .add_schema(name, "jsonschema", text.as_bytes())
+            .map_err(Error::mcap(&self.path))
+    }
+
+    fn channel(
+        &mut self,
+        schema: u16,
+        topic: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<u16, Error> {
+        let id = self
+            .mcap
+            .add_channel(schema, topic, "json", &metadata)
+            .map_err(Error::mcap(&self.path))?;
+        self.topic_of.insert(id, topic.into());
+        self.written.entry(id).or_insert((0, 0));
+        Ok(id)
+    }
+
+    /// The channels of vehicle `id`, registering them on first use (a vehicle the scenario did
+    /// not announce gets its channels when its first message arrives).
+    fn vehicle(
+        &mut self,
+        id: VehicleId,
+        law: Option<&str>,
+        car: bool,
+    ) -> Result<VehicleChannels, Error> {
+        if let Some(v) = self.vehicles.get(&id).copied() {
+            if car && v.state.is_none() {
+                let name = vehicle_name(id);
+                let state = Some(self.channel(
+                    self.schema_state,
+                    &topics::state(&name),
+                    BTreeMap::new(),
+                )?);
+                let error = Some(self.channel(
+                    self.schema_error,
+                    &topics::error(&name),
+                    BTreeMap::new(),
+                )?);
+                let v = VehicleChannels { state, error, ..v };
+                self.vehicles.insert(id, v);
+                return Ok(v);
+            }
+            return Ok(v);
+        }
+        let name = vehicle_name(id);
+        let law = match law {
+            Some(l) => l.to_string(),
+            None if id == LEADER => self.leader_law.clone(),
+            None => self.law.clone(),
+        };
+        let state = if car {
+            Some(self.channel(self.schema_state, &topics::state(&name), BTreeMap::new())?)
+        } else {
+            None
+        };
+        let reference = self.channel(
+            self.schema_reference,
+            &topics::reference(&name),
+            BTreeMap::new(),
+        )?;
+        let keys = topics::diag_keys(&law);
+        let schema = self.schema(
+            schema_name::DIAGNOSTICS,
+            &topics::diagnostics_schema(&law, &keys),
+        )?;
+        let meta = BTreeMap::from([("law".to_string(), law.clone())]);
+        let diagnostics = self.channel(schema, &topics::diagnostics(&name), meta)?;
+        let error = if car {
+            Some(self.channel(self.schema_error, &topics::error(&name), BTreeMap::new())?)
+        } else {
+            None
+        };
+        let v = VehicleChannels {
+            state,
+            reference,
+            diagnostics,
+            error,
+        };
+        self.vehicles.insert(id, v);
+        self.diag_keys.insert(id, keys);
+        Ok(v)
+    }
+
+    fn link_channel(&mut self, from: VehicleId, to: VehicleId) -> Result<u16, Error> {
+        if let Some(&c) = self.links.get(&(from, to)) {
+            return Ok(c);
+        }
+        let c = self.channel(
+            self.schema_link,
+            &topics::link(&vehicle_name(from), &vehicle_name(to)),
+            BTreeMap::new(),
+        )?;
+        self.links.insert((from, to), c);
+        Ok(c)
+    }
+
+    fn put<T: Serialize>(&mut self, channel: u16, ns: u64, msg: &T) -> Result<(), Error> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg)
+            .map_err(|e| Error::format(&self.path, format!("encoding a message: {e}")))?;
+        let entry = self.written.entry(channel).or_insert((0, 0));
+        let header = MessageHeader {
+            channel_id: channel,
+            sequence: entry.0,
+            log_time: ns,
+            publish_time: ns,
+        };
+        entry.0 = entry.0.wrapping_add(1);
+        entry.1 += 1;
+        self.mcap
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(Error::mcap(&self.path))
+    }
+
+    /// Write one tick: cars' states, then each agent's reference, diagnostics and error (by
+    /// vehicle id), then the links, then `/scene` and `/tf` when due. Per-tick topics only on
+    /// multiples of `record.every_ticks`.
+    pub fn write_tick(&mut self, d: &TickData<'_>) -> Result<(), Error> {
+        let ns = d.tick * self.period_ns;
+        self.ticks_written += 1;
+        if d.tick.is_multiple_of(self.every) {
+            let mut cars: Vec<&TruthState> = d
+                .truth
+                .iter()
+                .filter(|s| s.flags & truth_flags::SIMULATED != 0)
+                .collect();
+            cars.sort_by_key(|s| s.vehicle);
+            for s in &cars {
+                let ch = self.vehicle(s.vehicle, None, true)?;
+                let msg = StateMsg {
+                    t: d.t,
+                    x: s.x,
+                    y: s.y,
+                    phi: s.phi,
+                    psi: s.psi,
+                    v: s.v,
+                    w: s.w,
+                    tau_cmd: s.tau_cmd,
+                    tau_applied: s.tau_applied,
+                    disturbance: s.disturbance,
+                    alive: s.flags & truth_flags::MOTORS_ON != 0,
+                    deadline_missed: s.flags & truth_flags::DEADLINE_MISSED != 0,
+                };
+                self.put(ch.state.expect("a car has a state channel"), ns, &msg)?;
+            }
+            let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
+            agents.sort_by_key(|a| a.vehicle);
+            for a in agents {
+                let car = cars.iter().find(|s| s.vehicle == a.vehicle);
+                let ch = self.vehicle(a.vehicle, None, car.is_some())?;
+                let [x, y, heading] = a.reference;
+                self.put(
+                    ch.reference,
+                    ns,
+                    &ReferenceMsg {
+                        t: d.t,
+                        x,
+                        y,
+                        heading,
+                    },
+                )?;
+                let keys = &self.diag_keys[&a.vehicle];
+                let n = (a.n_diag as usize).min(a.diag.len());
+                let msg = DiagnosticsMsg {
+                    t: d.t,
+                    health: a.state.health,
+                    fault_estimate: a.state.fault_estimate,
+                    slot: a.state.slot,
+                    tau: a.tau,
+                    motors_on: a.motors_on != 0,
+                    values: keys
+                        .iter()
+                        .zip(&a.diag[..n])
+                        .map(|(k, v)| (k.clone(), *v))
+                        .collect(),
+                };
+                self.put(ch.diagnostics, ns, &msg)?;
+                if let (Some(s), Some(ech)) = (car, ch.error) {
+                    let (ex, ey) = (s.x - x, s.y - y);
+                    self.put(
+                        ech,
+                        ns,
+                        &ErrorMsg {
+                            t: d.t,
+                            ex,
+                            ey,
+                            distance: ex.hypot(ey),
+                        },
+                    )?;
+                }
+            }
+            for l in d.links {
+                let ch = self.link_channel(l.from, l.to)?;
+                let msg = LinkMsg {
+                    t: d.t,
+                    delta: l.delta,
+                    delta_mean: l.delta_mean,
+                    faded: l.faded != 0,
+                    valid: l.valid != 0,
+                    sent: Kinematics::from(&l.sent),
+                    received: Kinematics::from(&l.received),
+                };
+                self.put(ch, ns, &msg)?;
+            }
+        }
+        if d.tick.is_multiple_of(self.scene_every)
+            && (!d.truth.is_empty() || (!self.leader_car && !d.agents.is_empty()))
+        {
+            let (scene, tf) = self.scene.update(ns, d.truth, d.agents);
+            self.put(self.scene_channel, ns, &scene)?;
+            self.put(self.tf_channel, ns, &tf)?;
+        }
+        Ok(())
+    }
+
+    /// Write one event to `/events` (foxglove.Log) and `/events/structured`, at the event's own
+    /// simulation time.
+    pub fn write_event(&mut self, e: &Event) -> Result<(), Error> {
+        let ns = if e.t.is_finite() && e.t >= 0.0 {
+            (e.t * 1e9).round() as u64
+        } else {
+            e.tick * self.period_ns
+        };
+        let level = if e.level <= 5 { e.level as u8 } else { 0 };
+        let log = foxglove::Log {
+            timestamp: Timestamp::from_nanos(ns),
+            level,
+            message: e.message().to_string(),
+            name: event_source_name(e),
+            file: String::new(),
+            line: 0,
+        };
+        self.put(self.events, ns, &log)?;
+        let role = Role::from_u32(e.role);
+        let msg = EventMsg {
+            t: e.t,
+            tick: e.tick,
+            kind: EventKind::from_u32(e.kind).name().into(),
+            role: role.name().into(),
+            source: if role == Role::Agent {
+                name_of(e.source)
+            } else {
+                None
+            },
+            vehicle: name_of(e.vehicle),
+            channel: channel_name(e.channel),
+            value: e.value,
+            message: e.message().to_string(),
+        };
+        self.put(self.events_structured, ns, &msg)
+    }
+
+    /// Messages written so far, per topic (every registered topic, zero included).
+    pub fn counts(&self) -> BTreeMap<String, u64> {
+        self.written
+            .iter()
+            .map(|(c, (_, n))| (self.topic_of[c].clone(), *n))
+            .collect()
+    }
+
+    /// Ticks written so far.
+    pub fn ticks_written(&self) -> u64 {
+        self.ticks_written
+    }
+
+    /// Write the `recording` metadata, the summary and the footer; flush, and hand back the
+    /// stream.
+    pub fn finish(mut self, losses: Losses, end: End) -> Result<(Summary, W), Error> {
+        let summary = Summary {
+            messages: self.counts(),
+            ticks_expected: self.ticks,
+            ticks_written: self.ticks_written,
+            dropped: losses.dropped(),
+            losses,
+            end,
+        };
+        let pairs = [
+            ("end", end.name().to_string()),
+            ("ticks_expected", summary.ticks_expected.to_string()),
+            ("ticks_written", summary.ticks_written.to_string()),
+            ("dropped", summary.dropped.to_string()),
+            ("link_gaps", losses.link_gaps.to_string()),
+            ("incomplete_buckets", losses.incomplete_buckets.to_string()),
+            ("late_samples", losses.late_samples.to_string()),
+            ("out_of_range", losses.out_of_range.to_string()),
+        ];
+        let meta = Metadata {
+            name: META_RECORDING.into(),
+            metadata: pairs
+                .iter()
+                .map(|(k, v)| ((*k).to_string(), v.clone()))
+                .collect(),
+        };
+        let path = self.path.clone();
+        self.mcap
+            .write_metadata(&meta)
+            .map_err(Error::mcap(&path))?;
+        self.mcap.finish().map_err(Error::mcap(&path))?;
+        let mut w = self.mcap.into_inner();
+        w.flush().map_err(Error::io(&path))?;
+        Ok((summary, w))
+    }
+}
