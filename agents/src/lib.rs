@@ -8,7 +8,7 @@
 //! (`plant`, `channel`); the laws here are pure: no I/O, no clock, no iceoryx2 — time comes in
 //! with the input, so a law can be replayed in-process against recorded inputs.
 //!
-//! - [`reference`]: the leader's path (`Path2`) evaluated at t in closed form.
+//! - [`reference`](mod@reference): the leader's path (`Path2`) evaluated at t in closed form.
 //! - [`control`]: the [`control::Law`] trait every law implements, [`control::build`] to pick
 //!   one from a scenario, [`control::validate`] to check `[control.gains]` before a run, and one
 //!   file per law:
@@ -20,6 +20,8 @@
 //!   Chapter 3's DFTFC (HOSM observer and super-twisting, eq. 3.17–3.33), chapter 4's FTCC
 //!   (eq. 4.15–4.33) and chapter 5's AFTCC (eq. 5.13–5.18) join them as `control/<law>.rs`.
 //! - [`error`]: [`GainsError`], why a law cannot be built.
+//! - `process`: the loop around one law — bus ports, waiting for the tick, bookkeeping of what
+//!   was heard — and the only module that touches iceoryx2.
 //!
 //! Every law assumes the nominal car `scenario.vehicle`; the plant simulates a mismatched one.
 //! How each equation maps to code, and every interpretation of the thesis' text, is in

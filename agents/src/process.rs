@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use plant::Scenario;
 use plant::bus::{
     AgentOutput, Broadcast, Bus, BusError, Event, LEADER, LinkSample, MAX_DIAG, Measured, Ports, Role,
-    VehicleId, publisher, vehicle_name,
+    VehicleId, publisher, vehicle_name, wait_ready,
 };
 use plant::scenario::LeaderKind;
 
@@ -94,10 +94,11 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             if last_tick.elapsed() > PLANT_TIMEOUT {
                 return Err(AgentError::PlantGone(name.clone(), PLANT_TIMEOUT));
             }
-            tick_listener
-                .timed_wait(|_| {}, Duration::from_millis(100))
-                .map_err(|e| ice_err(&name, "wait", e))?;
-            bus.alive().map_err(bus_err)?;
+            let ready = wait_ready(&tick_listener, Duration::from_millis(100), || meas.has_samples().unwrap_or(true))
+                .map_err(bus_err)?;
+            if !ready {
+                bus.alive().map_err(bus_err)?;
+            }
         }
         let (tick, m) = got.expect("loop exits with a measurement");
         last_tick = Instant::now();

@@ -31,7 +31,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use plant::Scenario;
 use plant::bus::{
     AgentOutput, Broadcast, Bus, BusError, Event, EventKind, Ipc, Level, LinkSample, Ports,
-    RECORDER_BUFFER, Role, VehicleId, publisher, send_slice, vehicle_name,
+    RECORDER_BUFFER, Role, VehicleId, publisher, send_slice, vehicle_name, wait_ready,
 };
 
 use crate::error::Error;
@@ -102,16 +102,8 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             };
             // IMPORTANT: events coalesce; the data is in the subscriber, drained above after
             // every wake-up, never in the event.
-            let woken = inbox.timed_wait(|_| {}, wait).map_err(|e| match e {
-                ListenerWaitError::InterruptSignal => Error::Bus(BusError::Terminated),
-                e => Error::Port {
-                    what: "wait",
-                    port: "fleet/channel/inbox",
-                    tick: k,
-                    message: format!("{e:?}"),
-                },
-            })?;
-            if woken == 0 {
+            let woken = wait_ready(&inbox, wait, || outputs.has_samples().unwrap_or(true))?;
+            if !woken {
                 bus.alive()?;
             }
         }

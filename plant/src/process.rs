@@ -17,6 +17,7 @@ use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
     AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice, vehicle_name,
+    wait_ready,
 };
 use crate::{Scenario, Sim};
 
@@ -157,10 +158,12 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             if now >= until {
                 break;
             }
-            inbox
-                .timed_wait(|_| {}, (until - now).min(Duration::from_millis(100)))
-                .map_err(|e| BusError::Iceoryx { what: "wait", service: "plant/inbox".into(), message: format!("{e:?}") })?;
-            bus.alive()?;
+            let ready = wait_ready(&inbox, (until - now).min(Duration::from_millis(100)), || {
+                links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true)
+            })?;
+            if !ready {
+                bus.alive()?;
+            }
         }
         for (id, ok) in got.iter().enumerate() {
             if !ok {

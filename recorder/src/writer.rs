@@ -251,6 +251,9 @@ impl<W: Write + Seek> LogWriter<W> {
     pub fn new(w: W, scenario: &Scenario, path: &Path) -> Result<Self, Error> {
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
+            // Level 1: the recorder must keep up with 20 000 ticks/s on two cores; higher levels
+            // cost more CPU than they save in disk.
+            .compression_level(1)
             .library(format!(
                 "fleet-recorder/{} ({})",
                 env!("CARGO_PKG_VERSION"),

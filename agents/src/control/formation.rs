@@ -21,11 +21,14 @@
 //!    whenever l_x = 0 (a point on the rear axle line, e.g. every side-by-side formation).
 //!    Its target is h_s = p_s + d (cos φ_s, sin φ_s), the look-ahead point of a car sitting on
 //!    its slot.
-//! 4. **Consensus (eq. 3.7).** With p̃_k = h_k − h_{s,k} (each neighbour's from its broadcast,
-//!    extrapolated, and its offset): c = b_i p̃_i + Σ_j a_ij (p̃_i − p̃_j) — the leader is a
-//!    neighbour whose p̃ is 0, which places the formation; the printed law has only the
-//!    neighbour differences. u = ḣ_s − K_c c, K_c applied along / across the slot heading, the
-//!    along-track part capped at √(2 a_b |c|) so that the drive can brake what it is asked for.
+//! 4. **Consensus (eq. 3.7).** With p̃_k = h_k − h_{s,k} (each neighbour's from its broadcast —
+//!    divided by δ* on a faded link (eq. 4.11), extrapolated over its age — and its offset):
+//!    c = b_i p̃_i + Σ_j a_ij (p̃_i − p̃_j). The leader is a neighbour whose p̃ is 0, which places
+//!    the formation; the printed law has only the neighbour differences. u = ḣ_s − K_c c, K_c
+//!    applied along / across the slot heading, each part capped at `max_correction`, the
+//!    along-track part also at √(2 a_b |c| / W), W = b_i + Σ a_ij, so that the drive can brake
+//!    the closing speed it is asked for. A neighbour with health 0 (excluded) leaves the sum;
+//!    one not heard for `max_age` is ignored.
 //! 5. **Collision avoidance (replaces the garbled eq. 3.8–3.11).** Khatib's FIRAS potential
 //!    U_ij = ½ η (1/d_ij − 1/ρ)² inside the safety radius ρ, 0 outside, with η = ρ³: the
 //!    repulsive velocity K_o ρ (ρ/d_ij − 1)(ρ/d_ij)² along p_i − p_j, summed over every car heard,
@@ -75,7 +78,7 @@ pub const DIAGNOSTICS: &[&str] = &[
     "saturated",    // 18: 1 drive saturated + 2 steering saturated
     "min_distance", // 19: distance to the nearest car heard, m (−1: none)
     "n_consensus",  // 20: vehicles in the consensus sum, leader included
-    "leader_age",   // 21: age of the leader broadcast used, s (−1: path evaluated locally)
+    "leader_age",   // 21: age of the leader broadcast heard, s (−1: not heard)
 ];
 
 /// Gains of `formation`, read from `[control.gains]`; every key is optional.
@@ -89,15 +92,18 @@ pub struct Gains {
     /// ρ, safety radius: the repulsion acts only between cars closer than this, m (default 0.6:
     /// a QCar is 0.39 × 0.21 m, so contact is below about 0.4 m).
     pub safety_radius: f64,
-    /// Cap on the repulsive velocity, m/s (default 1.0).
+    /// Cap on the repulsive velocity, m/s (default 1.5: above the consensus correction's
+    /// √2 · max_correction, so that near contact the repulsion always wins).
     pub avoid_max: f64,
     /// d, look-ahead distance of the controlled point ahead of the rear axle, m (default 0.2;
     /// B̄_v is singular at 0, its determinant is d).
     pub look_ahead: f64,
-    /// Cap on each component of the consensus correction K_c c, m/s (default 1.0).
+    /// Cap on each component (along, across) of the consensus correction K_c c, m/s
+    /// (default 0.5).
     pub max_correction: f64,
-    /// a_b = accel_fraction · tau_max₁ / m: the deceleration the along-track correction may
-    /// count on, so that it never asks for more than the drive can brake (default 0.5).
+    /// The along-track correction is capped at √(2 a_b |c| / W), W = b_i + Σ a_ij, with
+    /// a_b = accel_fraction · tau_max₁ / m the deceleration it may count on, so that it never asks
+    /// for a closing speed the drive cannot brake (default 0.5; QCar: a_b ≈ 0.039 m/s²).
     pub accel_fraction: f64,
     /// Lower bound of v_d, m/s (default 0: the look-ahead point is unstable in reverse).
     pub v_min: f64,
@@ -397,6 +403,26 @@ struct Slot {
     h_dot: Vector2<f64>,
 }
 
+/// p_j* = (δ_ji / δ*) p_j, ω̄_j* = (δ_ji / δ*) ω̄_j (eq. 4.11): the channel delivers δ_ji × the
+/// sender's x, y, φ, v, w, vel and acc (`docs/channel.md`); the receiver divides by the mean δ*
+/// it knows. Identity on clean links (δ* = 1).
+fn unfade(b: &Broadcast, delta_mean: f64) -> Broadcast {
+    if delta_mean == 1.0 || delta_mean.is_nan() || delta_mean <= 0.0 {
+        return *b;
+    }
+    let k = 1.0 / delta_mean;
+    Broadcast {
+        x: b.x * k,
+        y: b.y * k,
+        phi: b.phi * k,
+        v: b.v * k,
+        w: b.w * k,
+        vel: [b.vel[0] * k, b.vel[1] * k],
+        acc: [b.acc[0] * k, b.acc[1] * k],
+        ..*b
+    }
+}
+
 fn unit(a: f64) -> Vector2<f64> {
     let (s, c) = a.sin_cos();
     Vector2::new(c, s)
@@ -527,7 +553,7 @@ impl Law for Formation {
             let Some(age) = self.age(n, t, dt) else {
                 continue;
             };
-            let s = &n.state;
+            let s = &unfade(&n.state, n.delta_mean);
             let a = ahead(age);
             let p_j = Point2::new(s.x, s.y) + unit(s.phi) * (s.v * a);
             let phi_j = s.phi + s.v * s.psi.tan() / l * a;
@@ -1075,6 +1101,25 @@ mod tests {
         assert!(worst(&o) < worst(&off_10), "{o:?}");
     }
 
+    /// The bundled chapter 3 scenario meets its own `[expect]` with this law, in this file's
+    /// harness (its own noise draws, not the plant's).
+    #[test]
+    fn bundled_ch3_formation_meets_its_expectations() {
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/ch3-formation.toml"
+        );
+        let s = Scenario::load(Path::new(file)).expect("the bundled scenario loads");
+        assert_eq!(crate::control::validate(&s).unwrap(), Vec::<String>::new());
+        let o = simulate(&s, s.duration_s, s.expect.settle_s, s.seed);
+        println!("scenarios/ch3-formation.toml: {o:?}");
+        assert_tracks(
+            &o,
+            s.expect.max_rms_error_m.unwrap_or(0.05),
+            s.expect.min_separation_m.unwrap_or(0.3),
+        );
+    }
+
     /// A non-circular path (an ellipse, Lissajous with equal frequencies): heading rate and slot
     /// speeds vary, the φ̈_L term the broadcast cannot carry is dropped.
     #[test]
@@ -1290,7 +1335,7 @@ mod tests {
     /// Eq. 3.6 with (l_x, l_y) = (d, 0): B̄_v (v_d, φ̇_d) reproduces u.
     #[test]
     fn look_ahead_map_inverts_b_v() {
-        let (s, mut law) = one_follower();
+        let (_, mut law) = one_follower();
         let d = law.gains().look_ahead;
         for (k, phi) in [0.3, -2.0, 1.4, 3.0].into_iter().enumerate() {
             let meas = Measured {
@@ -1310,7 +1355,6 @@ mod tests {
             let (sn, cs) = phi.sin_cos();
             assert_relative_eq!(cs * v - d * sn * phidot, dg("u_x"), epsilon = 1e-12);
             assert_relative_eq!(sn * v + d * cs * phidot, dg("u_y"), epsilon = 1e-12);
-            let _ = &s;
         }
     }
 
@@ -1377,6 +1421,13 @@ mod tests {
         assert_relative_eq!(dg("cons_along"), 0.03 + 0.08, epsilon = 1e-12);
         assert_relative_eq!(dg("cons_cross"), 0.0, epsilon = 1e-12);
         assert_eq!(dg("n_consensus"), 2.0);
+        // The same neighbour heard over a faded link (δ = δ* = 0.45, so δ/δ* = 1) is the same.
+        let mut faded = nb;
+        let st = &mut faded[0].state;
+        (st.x, st.y, st.phi, st.v) = (0.45 * st.x, 0.45 * st.y, 0.45 * st.phi, 0.45 * st.v);
+        faded[0].delta_mean = 0.45;
+        let out = law.step(&input(t, [0.0, 0.5], me, Some(&lead), &faded));
+        assert_relative_eq!(out.diag[3], 0.03 + 0.08, epsilon = 1e-12);
         // An excluded neighbour (health 0) leaves the sum.
         let mut gone = nb;
         gone[0].state.health = 0.0;
@@ -1389,7 +1440,7 @@ mod tests {
     /// nothing outside.
     #[test]
     fn repulsion_is_firas_inside_the_safety_radius() {
-        let (s, mut law) = one_follower();
+        let (_, mut law) = one_follower();
         let g = law.gains().clone();
         let me = Measured {
             x: 0.0,
@@ -1426,7 +1477,6 @@ mod tests {
             assert_relative_eq!(out.diag[8], want, epsilon = 1e-12);
             assert_relative_eq!(out.diag[19], dist, epsilon = 1e-12);
         }
-        let _ = s;
     }
 
     /// A car leader runs this law with offset 0, pinned to the path it evaluates itself.

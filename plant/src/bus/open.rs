@@ -272,3 +272,47 @@ where
     sample.send().map_err(ice("send", "slice"))?;
     Ok(())
 }
+
+/// How long a process spins (yielding the CPU at each turn) for the next sample before it blocks
+/// on its listener. Blocking alone costs a wake-up per hop, and on a virtual machine waking an
+/// idle vCPU costs tens of microseconds; a short yielding spin hides that, and since it is
+/// bounded, an idle fleet still sleeps. `FLEET_SPIN_US` overrides it (0 disables spinning).
+pub fn spin_budget() -> Duration {
+    static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
+    *SPIN.get_or_init(|| {
+        let us = std::env::var("FLEET_SPIN_US").ok().and_then(|v| v.parse().ok()).unwrap_or(50u64);
+        Duration::from_micros(us)
+    })
+}
+
+/// Wait until `ready()` holds: spin for [`spin_budget`], then block on `listener` for at most
+/// `timeout`. Returns whether `ready()` held.
+///
+/// IMPORTANT: a wait that succeeds while spinning does not consume the pending notification.
+/// iceoryx2 sends a notification's socket datagram only when the listener has consumed the
+/// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
+/// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
+/// finally blocks is harmless, because data never travels in events.
+pub fn wait_ready(listener: &Listener<Ipc>, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<bool, BusError> {
+    let spin = spin_budget();
+    if !spin.is_zero() {
+        let t0 = Instant::now();
+        loop {
+            if ready() {
+                return Ok(true);
+            }
+            if t0.elapsed() >= spin {
+                break;
+            }
+            std::thread::yield_now();
+        }
+    }
+    if ready() {
+        return Ok(true);
+    }
+    listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
+        iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
+        e => BusError::Iceoryx { what: "wait", service: "listener".into(), message: format!("{e:?}") },
+    })?;
+    Ok(ready())
+}
