@@ -52,6 +52,7 @@
 pub mod control;
 pub mod error;
 pub mod process;
+pub mod runtime;
 pub mod reference;
 
 pub use error::GainsError;

@@ -26,11 +26,10 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::port::subscriber::Subscriber;
 use plant::Scenario;
 use plant::bus::{
-    AgentOutput, Broadcast, Bus, BusError, Event, EventKind, Ipc, Level, LinkSample, Ports,
+    AgentOutput, Broadcast, Bus, Event, EventKind, Ipc, Level, LinkSample, Ports,
     RECORDER_BUFFER, Role, VehicleId, publisher, send_slice, vehicle_name, wait_ready,
 };
 
