@@ -96,6 +96,8 @@ pub struct Finished {
     pub failure: Option<String>,
     /// The signal that interrupted it.
     pub signal: Option<i32>,
+    /// Each process's peak resident memory, KiB.
+    pub peak_rss_kib: Vec<(String, u64)>,
 }
 
 struct Proc {
@@ -103,9 +105,38 @@ struct Proc {
     child: Child,
     stderr: PathBuf,
     status: Option<ExitStatus>,
+    /// Peak resident set, KiB (from wait4's rusage once it has ended).
+    max_rss_kib: u64,
 }
 
 impl Proc {
+    /// Reap the child if it ended, recording its status and peak memory. Returns true the
+    /// moment it is seen ending.
+    fn poll(&mut self) -> bool {
+        use std::os::unix::process::ExitStatusExt;
+        if self.status.is_some() {
+            return false;
+        }
+        let mut status = 0;
+        // SAFETY: an all-zero rusage is a valid value for wait4 to fill in.
+        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: wait4 on our own child's pid, non-blocking; the pointers are valid locals.
+        let r = unsafe { libc::wait4(self.child.id() as i32, &mut status, libc::WNOHANG, &mut usage) };
+        if r <= 0 {
+            return false;
+        }
+        self.status = Some(ExitStatus::from_raw(status));
+        self.max_rss_kib = usage.ru_maxrss as u64;
+        true
+    }
+
+    fn signal(&self, sig: i32) {
+        if self.status.is_none() {
+            // SAFETY: kill(2) on our own child, which has not been reaped yet.
+            unsafe { libc::kill(self.child.id() as i32, sig) };
+        }
+    }
+
     fn stderr_tail(&self) -> String {
         let Ok(mut f) = fs::File::open(&self.stderr) else { return String::new() };
         let len = f.metadata().map(|m| m.len()).unwrap_or(0);
@@ -166,7 +197,7 @@ fn spawn(exe: &Path, role: &str, extra: &[String], prefix: &str, scenario_file: 
         .stdout(Stdio::null())
         .stderr(err_file);
     let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
-    Ok(Proc { name: label.into(), child, stderr, status: None })
+    Ok(Proc { name: label.into(), child, stderr, status: None, max_rss_kib: 0 })
 }
 
 fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_dir: &Path, scenario_file: &Path) -> Result<Finished> {
@@ -190,71 +221,43 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
 
     let mut failure: Option<String> = None;
     let mut signal: Option<i32> = None;
-    let mut terminating_since: Option<Instant> = None;
-    // Time for the processes to finish on their own after the plant's last tick (the recorder
-    // may still be writing) or after SIGTERM.
+    let mut terminating: Option<Instant> = None;
+    let mut plant_done: Option<Instant> = None;
+    // After the plant's last tick the others end by themselves (the recorder may still be
+    // writing); after SIGTERM every process has this long before it is killed.
     let grace = Duration::from_secs(20);
+    let kill_after = Duration::from_secs(5);
+    let plant = procs.len() - 1;
     loop {
-        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-            if let Some(st) = p.child.try_wait()? {
-                p.status = Some(st);
-                if !st.success() && failure.is_none() && terminating_since.is_none() {
+        for p in procs.iter_mut() {
+            if p.poll() {
+                let st = p.status.expect("just reaped");
+                if !st.success() && failure.is_none() && terminating.is_none() {
                     failure = Some(format!("{} {}", p.name, describe(st)));
                 }
             }
         }
         if signal.is_none() {
-            if let Some(sig) = signals::received() {
-                signal = Some(sig);
-            }
+            signal = signals::received();
         }
-        let all_done = procs.iter().all(|p| p.status.is_some());
-        if all_done {
+        if procs.iter().all(|p| p.status.is_some()) {
             break;
         }
-        let must_stop = failure.is_some() || signal.is_some();
-        if must_stop && terminating_since.is_none() {
-            terminating_since = Some(Instant::now());
-            for p in procs.iter().filter(|p| p.status.is_none()) {
-                // SAFETY: plain kill(2) on our own child's pid.
-                unsafe { libc::kill(p.child.id() as i32, libc::SIGTERM) };
-            }
+        if plant_done.is_none() && procs[plant].status.is_some_and(|s| s.success()) {
+            plant_done = Some(Instant::now());
         }
-        if let Some(since) = terminating_since {
-            if since.elapsed() > Duration::from_secs(5) {
-                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-                    let _ = p.child.kill();
-                }
-            }
-        } else {
-            let plant_done = procs.last().is_some_and(|p| p.status.is_some());
-            if plant_done && terminating_since.is_none() {
-                // The plant ended normally: the others end by themselves, give them time.
-                let t0 = Instant::now();
-                while procs.iter_mut().any(|p| p.status.is_none() && p.child.try_wait().ok().flatten().is_none()) {
-                    if t0.elapsed() > grace {
-                        failure.get_or_insert_with(|| "processes did not end after the plant's last tick".into());
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-                    if let Ok(Some(st)) = p.child.try_wait() {
-                        p.status = Some(st);
-                        if !st.success() && failure.is_none() {
-                            failure = Some(format!("{} {}", p.name, describe(st)));
-                        }
-                    }
-                }
-                if failure.is_some() {
-                    terminating_since = Some(Instant::now());
-                    for p in procs.iter().filter(|p| p.status.is_none()) {
-                        unsafe { libc::kill(p.child.id() as i32, libc::SIGTERM) };
-                    }
-                }
-            }
+        if terminating.is_none() && plant_done.is_some_and(|t| t.elapsed() > grace) {
+            let late: Vec<&str> = procs.iter().filter(|p| p.status.is_none()).map(|p| p.name.as_str()).collect();
+            failure = Some(format!("{} did not end within {grace:?} of the plant's last tick", late.join(", ")));
         }
-        std::thread::sleep(Duration::from_millis(5));
+        if terminating.is_none() && (failure.is_some() || signal.is_some()) {
+            terminating = Some(Instant::now());
+            procs.iter().for_each(|p| p.signal(libc::SIGTERM));
+        }
+        if terminating.is_some_and(|t| t.elapsed() > kill_after) {
+            procs.iter().for_each(|p| p.signal(libc::SIGKILL));
+        }
+        std::thread::sleep(Duration::from_millis(2));
     }
     if failure.is_some() && signal.is_none() && !opts.quiet {
         for p in &procs {
@@ -269,7 +272,8 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
     if !recorder_ok && failure.is_none() {
         failure = Some(format!("recorder {}", procs[0].status.map(describe).unwrap_or_default()));
     }
-    Ok(Finished { log: out.to_path_buf(), wall, failure, signal })
+    let peak_rss_kib = procs.iter().map(|p| (p.name.clone(), p.max_rss_kib)).collect();
+    Ok(Finished { log: out.to_path_buf(), wall, failure, signal, peak_rss_kib })
 }
 
 fn describe(st: ExitStatus) -> String {

@@ -1,9 +1,335 @@
-//! `fleet bench`: ticks per second of the fleet. Filled in below.
+//! `fleet bench`: ticks per second of the fleet, three ways, for several team sizes.
+//!
+//! 1. **iceoryx2**: the real multi-process fleet with the recorder on, as `fleet run` starts it.
+//!    The rate is the difference quotient of two runs (D and 2D simulated seconds), so process
+//!    start-up, connection and the report do not count; each process's peak resident memory is
+//!    given for both runs, which shows it does not grow with the run's length.
+//! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
+//!    the price of the numerics alone.
+//! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets — the plant and
+//!    the channel in this process, one agent process per vehicle (`fleet bench-agent`), no
+//!    recorder — the baseline iceoryx2 has to beat.
+//!
+//! Speed is measured here, never asserted in a test.
+
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use plant::Scenario;
+use plant::bus::{AgentOutput, Broadcast, LinkSample, Measured, VehicleId};
+
+use crate::launch;
 
 /// Arguments of `fleet bench`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Team sizes (followers; a virtual leader agent runs beside them).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,16")]
+    pub followers: Vec<usize>,
+    /// Simulated seconds of the shorter multi-process run (the longer is twice as long).
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Record the per-tick topics every this many ticks (1: every tick).
+    #[arg(long, default_value_t = 1)]
+    pub record_every: u64,
+    /// Skip the Unix-socket comparison.
+    #[arg(long)]
+    pub no_sockets: bool,
+}
 
-pub fn execute(_: Args) -> anyhow::Result<i32> {
-    anyhow::bail!("not yet")
+/// A bench scenario: `n` followers in two columns behind a virtual leader on a straight line,
+/// each hearing the leader and its neighbours in the column order (a chain graph), QCar noise.
+pub fn scenario(n: usize, duration: f64, record_every: u64) -> Result<Scenario> {
+    let mut t = format!(
+        "name = \"bench-{n}\"\nduration_s = {duration}\nseed = 1\n\
+         [noise]\nposition_m = 0.002\nangle_rad = 0.002\nspeed_mps = 0.005\nsteer_rate_radps = 0.02\n\
+         [mismatch]\nmass = 1.1\ninertia = 1.1\n\
+         [record]\nevery_ticks = {record_every}\n\
+         [leader]\npath = {{ kind = \"line\", start = [-20.0, 0.0], heading = 0.0, speed = 1.0 }}\n"
+    );
+    for i in 0..n {
+        let (row, col) = ((i / 2) as f64, (i % 2) as f64);
+        let (lx, ly) = (-0.8 * (row + 1.0), if col == 0.0 { 0.5 } else { -0.5 });
+        t += &format!(
+            "[[followers]]\nid = {}\noffset = [{lx}, {ly}]\ninitial = {{ x = {}, y = {ly}, v = 1.0 }}\n",
+            i + 1,
+            -20.0 + lx
+        );
+    }
+    let a: Vec<String> = (0..n)
+        .map(|i| {
+            let row: Vec<&str> = (0..n).map(|j| if i.abs_diff(j) == 1 { "1" } else { "0" }).collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    t += &format!("[graph]\na = [{}]\nb = [{}]\n", a.join(", "), vec!["1"; n].join(", "));
+    let path = PathBuf::from(format!("bench-{n}.toml"));
+    let s = Scenario::parse(&t, &path)?;
+    s.validate(&path)?;
+    Ok(s)
+}
+
+struct Row {
+    n: usize,
+    links: usize,
+    ipc: f64,
+    inproc: f64,
+    sockets: Option<f64>,
+    rss_short: Vec<(String, u64)>,
+    rss_long: Vec<(String, u64)>,
+}
+
+pub fn execute(a: Args) -> Result<i32> {
+    let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let mut rows = Vec::new();
+    for &n in &a.followers {
+        let short = scenario(n, a.duration, a.record_every)?;
+        let long = scenario(n, 2.0 * a.duration, a.record_every)?;
+        let opts = launch::LaunchOptions { quiet: false, ..Default::default() };
+        let f1 = launch::launch(&short, &dir.join("short.mcap"), &opts)?;
+        launch::outcome(&f1)?;
+        let f2 = launch::launch(&long, &dir.join("long.mcap"), &opts)?;
+        launch::outcome(&f2)?;
+        let dt = (f2.wall.as_secs_f64() - f1.wall.as_secs_f64()).max(1e-9);
+        let ipc = (long.ticks() - short.ticks()) as f64 / dt;
+
+        let t0 = Instant::now();
+        fleet::inprocess::simulate(&short, |_| {})?;
+        let inproc = short.ticks() as f64 / t0.elapsed().as_secs_f64();
+
+        let sockets = if a.no_sockets { None } else { Some(sockets(&short, &dir)?) };
+        let row = Row { n, links: short.links().len(), ipc, inproc, sockets, rss_short: f1.peak_rss_kib, rss_long: f2.peak_rss_kib };
+        eprintln!(
+            "{n:>2} followers: iceoryx2 {:>7.0} ticks/s, in-process {:>8.0}, sockets {}",
+            row.ipc,
+            row.inproc,
+            row.sockets.map_or("—".into(), |s| format!("{s:.0}"))
+        );
+        rows.push(row);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    print!("{}", table(&rows, &a));
+    Ok(0)
+}
+
+fn table(rows: &[Row], a: &Args) -> String {
+    let mut s = String::new();
+    s += &format!(
+        "Simulated {} s and {} s at 1 ms per tick; per-tick topics recorded every {} tick(s).\n\n",
+        a.duration,
+        2.0 * a.duration,
+        a.record_every
+    );
+    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | in-process [ticks/s] | Unix sockets, no recorder [ticks/s] |\n";
+    s += "|---:|---:|---:|---:|---:|---:|\n";
+    for r in rows {
+        s += &format!(
+            "| {} | {} | {:.0} | {:.1} | {:.0} | {} |\n",
+            r.n,
+            r.links,
+            r.ipc,
+            r.ipc / 1000.0,
+            r.inproc,
+            r.sockets.map_or("—".into(), |x| format!("{x:.0}"))
+        );
+    }
+    s += "\nPeak resident memory per process, KiB (short run → long run):\n\n";
+    s += "| followers | plant | channel | recorder | agent L | agent 1 |\n|---:|---:|---:|---:|---:|---:|\n";
+    for r in rows {
+        let get = |v: &[(String, u64)], name: &str| v.iter().find(|(n, _)| n == name).map_or(0, |x| x.1);
+        let cell = |name: &str| format!("{} → {}", get(&r.rss_short, name), get(&r.rss_long, name));
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            r.n,
+            cell("plant"),
+            cell("channel"),
+            cell("recorder"),
+            cell("agent L"),
+            cell("agent 1")
+        );
+    }
+    s
+}
+
+// --- The Unix-socket lock-step -------------------------------------------------------------
+
+/// Arguments of the hidden `fleet bench-agent` role.
+#[derive(clap::Args, Debug)]
+pub struct AgentArgs {
+    /// The hub's socket.
+    #[arg(long)]
+    socket: PathBuf,
+    /// The resolved scenario (JSON).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// Vehicle id (0 = leader).
+    #[arg(long)]
+    vehicle: u32,
+}
+
+const END: u64 = u64::MAX;
+
+fn put(w: &mut impl Write, xs: &[f64]) -> std::io::Result<()> {
+    for x in xs {
+        w.write_all(&x.to_le_bytes())?;
+    }
+    Ok(())
+}
+
+fn get<const N: usize>(r: &mut impl Read) -> std::io::Result<[f64; N]> {
+    let mut b = [0u8; 8];
+    let mut out = [0.0; N];
+    for x in out.iter_mut() {
+        r.read_exact(&mut b)?;
+        *x = f64::from_le_bytes(b);
+    }
+    Ok(out)
+}
+
+fn broadcast_to(b: &Broadcast) -> [f64; 15] {
+    [
+        b.x, b.y, b.phi, b.psi, b.v, b.w, b.vel[0], b.vel[1], b.acc[0], b.acc[1], b.health, b.fault_estimate[0],
+        b.fault_estimate[1], b.slot as f64, b.team as f64,
+    ]
+}
+
+fn broadcast_from(x: &[f64]) -> Broadcast {
+    Broadcast {
+        x: x[0],
+        y: x[1],
+        phi: x[2],
+        psi: x[3],
+        v: x[4],
+        w: x[5],
+        vel: [x[6], x[7]],
+        acc: [x[8], x[9]],
+        health: x[10],
+        fault_estimate: [x[11], x[12]],
+        slot: x[13] as i32,
+        team: x[14] as u32,
+    }
+}
+
+/// The agent side: read (tick, measurement, links of tick − 1), step, answer (τ, broadcast).
+pub fn agent(a: AgentArgs) -> Result<i32> {
+    let s: Scenario = serde_json::from_slice(&std::fs::read(&a.scenario)?)?;
+    let mut agent = agents::runtime::Agent::new(&s, a.vehicle)?;
+    let stream = UnixStream::connect(&a.socket).context("connecting to the bench hub")?;
+    let mut r = BufReader::new(stream.try_clone()?);
+    let mut w = BufWriter::new(stream);
+    w.write_all(&a.vehicle.to_le_bytes())?;
+    w.flush()?;
+    let mut links = Vec::new();
+    loop {
+        let [tick, n_links] = get::<2>(&mut r)?;
+        let tick = tick.to_bits();
+        if tick == END {
+            return Ok(0);
+        }
+        let m = get::<8>(&mut r)?;
+        links.clear();
+        for _ in 0..n_links as usize {
+            let l = get::<21>(&mut r)?;
+            links.push(LinkSample {
+                from: l[0] as u32,
+                to: l[1] as u32,
+                faded: l[2] as u32,
+                valid: l[3] as u32,
+                delta: l[4],
+                delta_mean: l[5],
+                sent: Broadcast::default(),
+                received: broadcast_from(&l[6..]),
+            });
+        }
+        if tick > 0 {
+            agent.hear(tick - 1, &links);
+        }
+        let meas = Measured { vehicle: m[0] as u32, motors_on: m[1] as u32, x: m[2], y: m[3], phi: m[4], psi: m[5], v: m[6], w: m[7] };
+        let (out, _) = agent.step(tick, meas);
+        put(&mut w, &[out.tau[0], out.tau[1], out.motors_on as f64])?;
+        put(&mut w, &broadcast_to(&out.state))?;
+        w.flush()?;
+    }
+}
+
+fn sockets(s: &Scenario, dir: &std::path::Path) -> Result<f64> {
+    let sock = dir.join("hub.sock");
+    let _ = std::fs::remove_file(&sock);
+    let listener = UnixListener::bind(&sock)?;
+    let scen = dir.join("scenario.json");
+    std::fs::write(&scen, serde_json::to_vec(s)?)?;
+    let exe = std::env::current_exe()?;
+    let ids = s.vehicle_ids();
+    let mut children: Vec<Child> = Vec::new();
+    for &id in &ids {
+        children.push(
+            Command::new(&exe)
+                .args(["bench-agent", "--vehicle", &id.to_string()])
+                .arg("--socket")
+                .arg(&sock)
+                .arg("--scenario")
+                .arg(&scen)
+                .stdin(Stdio::null())
+                .spawn()?,
+        );
+    }
+    let mut conns: Vec<Option<(BufReader<UnixStream>, BufWriter<UnixStream>)>> = (0..ids.len()).map(|_| None).collect();
+    for _ in &ids {
+        let (stream, _) = listener.accept()?;
+        let mut id = [0u8; 4];
+        (&stream).read_exact(&mut id)?;
+        let id = u32::from_le_bytes(id) as usize;
+        conns[id] = Some((BufReader::new(stream.try_clone()?), BufWriter::new(stream)));
+    }
+    let mut conns: Vec<_> = conns.into_iter().map(|c| c.expect("every agent connected")).collect();
+    let mut sim = plant::Sim::new(s);
+    let schedule = channel::Schedule::new(s);
+    let links = s.links();
+    let mut samples: Vec<LinkSample> = Vec::new();
+    let mut outputs = vec![AgentOutput::default(); ids.len()];
+    let t0 = Instant::now();
+    for k in 0..s.ticks() {
+        let t = k as f64 * s.timing.control_period_s;
+        let meas = sim.measurements();
+        for (id, (_, w)) in conns.iter_mut().enumerate() {
+            let mine: Vec<&LinkSample> = samples.iter().filter(|l| l.to as usize == id).collect();
+            put(w, &[f64::from_bits(k), mine.len() as f64])?;
+            let m = meas[id];
+            put(w, &[m.vehicle as f64, m.motors_on as f64, m.x, m.y, m.phi, m.psi, m.v, m.w])?;
+            for l in mine {
+                put(w, &[l.from as f64, l.to as f64, l.faded as f64, l.valid as f64, l.delta, l.delta_mean])?;
+                put(w, &broadcast_to(&l.received))?;
+            }
+            w.flush()?;
+        }
+        for (id, (r, _)) in conns.iter_mut().enumerate() {
+            let c = get::<3>(r)?;
+            let b = get::<15>(r)?;
+            outputs[id].tau = [c[0], c[1]];
+            outputs[id].motors_on = c[2] as u32;
+            outputs[id].state = broadcast_from(&b);
+            if sim.simulated(id as VehicleId) {
+                sim.set_command(id as VehicleId, outputs[id].tau, outputs[id].motors_on != 0);
+            }
+        }
+        samples.clear();
+        samples.extend(links.iter().map(|&(from, to)| channel::fade(s.seed, &schedule, from, to, k, t, &outputs[from as usize].state)));
+        let _ = sim.truth();
+        sim.step();
+    }
+    let rate = s.ticks() as f64 / t0.elapsed().as_secs_f64();
+    for (_, w) in conns.iter_mut() {
+        put(w, &[f64::from_bits(END), 0.0])?;
+        w.flush()?;
+    }
+    for mut c in children {
+        let _ = c.wait();
+    }
+    let _ = std::fs::remove_file(&sock);
+    Ok(rate)
 }

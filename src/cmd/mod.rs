@@ -46,6 +46,9 @@ enum Command {
     /// Role: one vehicle's controller.
     #[command(hide = true)]
     Agent(roles::AgentArgs),
+    /// Role: one vehicle's controller on the benchmark's Unix-socket transport.
+    #[command(hide = true)]
+    BenchAgent(bench::AgentArgs),
 }
 
 /// Input errors (exit 2) are marked with this type in the error chain.
@@ -93,6 +96,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Channel(a) => roles::channel(a),
         Command::Recorder(a) => roles::recorder(a),
         Command::Agent(a) => roles::agent(a),
+        Command::BenchAgent(a) => bench::agent(a),
     }
 }
 
