@@ -7,3 +7,5 @@ mod util;
 mod cli;
 // `fleet run` as separate processes: the default scenario, determinism, isolation, cleanup.
 mod fleet_run;
+// The log's truth obeys the kinematics; the in-process twin agrees with the processes.
+mod physics;
