@@ -145,3 +145,37 @@ fn two_fleets_at_once_do_not_see_each_other() {
     assert!(shm_entries(&format!("fleet{pa}x")).is_empty());
     assert!(shm_entries(&format!("fleet{pb}x")).is_empty());
 }
+
+#[test]
+fn ctrl_c_finishes_the_log_and_removes_shared_memory() {
+    use std::os::unix::process::CommandExt;
+    let dir = TempDir::new("ctrlc");
+    let mut child = Command::new(bin())
+        .args(["run", "--realtime", "--duration", "60", "--out", "int.mcap"])
+        .current_dir(&dir.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        // Its own process group, as a shell gives a foreground job: Ctrl-C reaches every process.
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    std::thread::sleep(Duration::from_secs(3));
+    let status = Command::new("kill").args(["-INT", "--", &format!("-{pid}")]).status().unwrap();
+    assert!(status.success());
+    let t0 = Instant::now();
+    let code = loop {
+        if let Some(st) = child.try_wait().unwrap() {
+            break st.code();
+        }
+        assert!(t0.elapsed() < Duration::from_secs(5), "still running 5 s after Ctrl-C");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(code, Some(130), "exit status after SIGINT");
+    assert!(roles_of(pid).is_empty(), "processes left: {:?}", roles_of(pid));
+    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+    let counts = python_validate(&dir.path("int.mcap"));
+    let states = counts["topics"]["/plant/vehicles/1/state"].as_u64().unwrap_or(0);
+    // About 3 s at wall-clock pace, 1 kHz.
+    assert!(states > 1000 && states < 10_000, "{states} states logged");
+}
