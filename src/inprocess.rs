@@ -9,7 +9,7 @@
 
 use agents::runtime::Agent;
 use channel::{Schedule, fade};
-use plant::bus::{AgentOutput, Event, LinkSample, TruthState, truth_flags};
+use plant::bus::{AgentOutput, Assignment, Event, LinkSample, TruthState, truth_flags};
 use plant::{Scenario, Sim};
 
 /// What an observer sees of one tick.
@@ -26,6 +26,8 @@ pub struct TickView<'a> {
     pub links: &'a [LinkSample],
     /// Events of this tick (plant and agents).
     pub events: &'a [Event],
+    /// Re-assignments the agents solved this tick (`/formation/assignment`), by solver id.
+    pub assignments: &'a [Assignment],
 }
 
 /// Numbers of a finished in-process run.
@@ -41,6 +43,8 @@ pub struct Summary {
     pub min_separation: f64,
     /// Every event of the run.
     pub events: Vec<Event>,
+    /// Every re-assignment of the run, in tick and solver order.
+    pub assignments: Vec<Assignment>,
 }
 
 impl Summary {
@@ -60,14 +64,17 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
     let mut outputs = vec![AgentOutput::default(); n + 1];
     let mut samples = Vec::with_capacity(links.len());
     let mut events = Vec::new();
+    let mut assignments = Vec::new();
     let mut summary = Summary { sq_error: vec![0.0; n], min_separation: f64::INFINITY, ..Default::default() };
     let period = s.timing.control_period_s;
     for k in 0..s.ticks() {
         let t = k as f64 * period;
         events.clear();
+        assignments.clear();
         let meas = sim.measurements();
         for (id, agent) in agents.iter_mut().enumerate() {
-            let (out, ev) = agent.step(k, meas[id]);
+            let (out, ev, assignment) = agent.step(k, meas[id]);
+            assignments.extend(assignment);
             if sim.simulated(id as u32) {
                 sim.set_command(id as u32, out.tau, out.motors_on != 0 && out.tau.iter().all(|x| x.is_finite()));
             }
@@ -94,8 +101,9 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             }
         }
         events.extend(sim.step());
-        observe(&TickView { tick: k, t, truth: &truth, outputs: &outputs, links: &samples, events: &events });
+        observe(&TickView { tick: k, t, truth: &truth, outputs: &outputs, links: &samples, events: &events, assignments: &assignments });
         summary.events.extend(events.iter().copied());
+        summary.assignments.extend(assignments.iter().copied());
         summary.ticks = k + 1;
     }
     Ok(summary)

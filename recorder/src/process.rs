@@ -45,6 +45,8 @@ pub const PLANT_GONE_QUIET: Duration = Duration::from_millis(500);
 pub const END_GRACE: Duration = Duration::from_secs(1);
 /// Buckets written between two drains at most, so that queues never fill while writing.
 const BUCKETS_PER_PASS: usize = 64;
+/// Most ticks held in memory before the recorder stops reading (see [`record`]).
+const MAX_PENDING: usize = 2 * BUCKETS_PER_PASS;
 
 /// One tick's samples as they arrive.
 #[derive(Debug, Clone, Default)]
@@ -65,6 +67,8 @@ pub struct Collector {
     next: u64,
     newest_truth: Option<u64>,
     newest_link: Option<u64>,
+    /// Newest tick read from each agent.
+    newest_agent: Vec<Option<u64>>,
     events: BTreeMap<(u64, u32, u32, u32, u64), Event>,
     arrivals: u64,
     losses: Losses,
@@ -81,6 +85,7 @@ impl Collector {
             next: 0,
             newest_truth: None,
             newest_link: None,
+            newest_agent: vec![None; n_agents],
             events: BTreeMap::new(),
             arrivals: 0,
             losses: Losses::default(),
@@ -127,6 +132,7 @@ impl Collector {
             self.losses.out_of_range += 1;
             return;
         }
+        self.newest_agent[id] = Some(self.newest_agent[id].map_or(out.tick, |n| n.max(out.tick)));
         if let Some(b) = self.bucket(out.tick) {
             if b.agents[id].is_some() {
                 self.losses.late_samples += 1;
@@ -172,6 +178,18 @@ impl Collector {
     /// Every tick of the run has been written.
     pub fn done(&self) -> bool {
         self.next >= self.ticks
+    }
+
+    /// Whether the newest truth, agent output and links read are each at most `ahead` ticks
+    /// past the next tick to write: (truth, agents, links). A service that is further ahead is
+    /// left unread for now, so that its queue, not the recorder's memory, holds the backlog.
+    pub fn room(&self, ahead: u64) -> (bool, bool, bool) {
+        let ok = |n: Option<u64>| n.is_none_or(|n| n < self.next + ahead);
+        // IMPORTANT: iceoryx2 hands out one publisher's queue before the next, so the agents
+        // have room until the slowest of them is ahead; judging by the fastest would stop
+        // reading while another agent's sample of the next tick still waits in its queue.
+        let slowest = self.newest_agent.iter().map(|n| n.unwrap_or(0)).min();
+        (ok(self.newest_truth), ok(slowest), ok(self.newest_link))
     }
 
     /// The next tick to write.
@@ -292,6 +310,7 @@ struct Subs {
     agents: Sub<AgentOutput, ()>,
     links: Sub<[LinkSample], TickHeader>,
     events: Sub<Event, ()>,
+    agents_per_tick: usize,
 }
 
 fn recv_err(service: &str) -> impl FnOnce(iceoryx2::port::ReceiveError) -> BusError + '_ {
@@ -306,21 +325,72 @@ impl Subs {
     /// Move everything waiting into the collector: truth, then agents, then links, then events
     /// (events last, so that an event sent before a tick's last part is seen with it).
     fn drain(&self, c: &mut Collector, events_only: bool) -> Result<usize, BusError> {
+        self.drain_at_most(c, events_only, usize::MAX)
+    }
+
+    /// Like `drain`, but each per-tick service only while the collector has room for it
+    /// ([`Collector::room`]), so the backlog stays in iceoryx2's queues and back-pressure holds
+    /// the fleet to the recorder's pace.
+    fn drain_bounded(&self, c: &mut Collector, ahead: u64) -> Result<usize, BusError> {
+        let mut n = 0;
+        loop {
+            let (truth, agents, links) = c.room(ahead);
+            let before = n;
+            if truth {
+                if let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
+                    let h = *s.user_header();
+                    c.add_truth(h.tick, h.t, s.payload());
+                    n += 1;
+                }
+            }
+            if agents {
+                for _ in 0..self.agents_per_tick {
+                    let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else { break };
+                    c.add_agent(s.payload());
+                    n += 1;
+                }
+            }
+            if links {
+                if let Some(s) = self.links.receive().map_err(recv_err("links"))? {
+                    let h = *s.user_header();
+                    c.add_links(h.tick, h.t, s.payload());
+                    n += 1;
+                }
+            }
+            if n == before {
+                break;
+            }
+        }
+        n += self.drain(c, true)?;
+        Ok(n)
+    }
+
+    /// Like `drain`, taking at most `ticks` ticks' worth of each per-tick service.
+    fn drain_at_most(&self, c: &mut Collector, events_only: bool, ticks: usize) -> Result<usize, BusError> {
         let mut n = 0;
         if !events_only {
-            while let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
+            let mut k = 0;
+            while k < ticks {
+                let Some(s) = self.truth.receive().map_err(recv_err("truth"))? else { break };
                 let h = *s.user_header();
                 c.add_truth(h.tick, h.t, s.payload());
                 n += 1;
+                k += 1;
             }
-            while let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? {
+            let mut k = 0;
+            while k < ticks.saturating_mul(self.agents_per_tick) {
+                let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else { break };
                 c.add_agent(s.payload());
                 n += 1;
+                k += 1;
             }
-            while let Some(s) = self.links.receive().map_err(recv_err("links"))? {
+            let mut k = 0;
+            while k < ticks {
+                let Some(s) = self.links.receive().map_err(recv_err("links"))? else { break };
                 let h = *s.user_header();
                 c.add_links(h.tick, h.t, s.payload());
                 n += 1;
+                k += 1;
             }
         }
         while let Some(s) = self.events.receive().map_err(recv_err("events"))? {
@@ -344,6 +414,7 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
         agents: Ports::subscriber(&ports.agent_output, RECORDER_BUFFER, "agent output")?,
         links: Ports::subscriber(&ports.links, RECORDER_BUFFER, "links")?,
         events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
+        agents_per_tick: scenario.n_followers() + 1,
     };
     let mut writer = LogWriter::create(out, scenario)?;
     let mut c = Collector::for_scenario(scenario);
@@ -401,7 +472,10 @@ fn record(
     let mut last_data = Instant::now();
     let plant_gone = || ports.truth.dynamic_config().number_of_publishers() == 0;
     loop {
-        let got = subs.drain(c, false)?;
+        // IMPORTANT: read only as much as is written. Samples left in iceoryx2's queues hold the
+        // fleet back (back-pressure); samples taken into memory would not, and a recorder slower
+        // than the fleet would then grow without bound.
+        let got = subs.drain_bounded(c, MAX_PENDING as u64)?;
         if got > 0 {
             last_data = Instant::now();
         }

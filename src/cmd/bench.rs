@@ -250,7 +250,7 @@ pub fn agent(a: AgentArgs) -> Result<i32> {
             agent.hear(tick - 1, &links);
         }
         let meas = Measured { vehicle: m[0] as u32, motors_on: m[1] as u32, x: m[2], y: m[3], phi: m[4], psi: m[5], v: m[6], w: m[7] };
-        let (out, _) = agent.step(tick, meas);
+        let (out, _, _) = agent.step(tick, meas);
         put(&mut w, &[out.tau[0], out.tau[1], out.motors_on as f64])?;
         put(&mut w, &broadcast_to(&out.state))?;
         w.flush()?;

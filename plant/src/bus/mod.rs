@@ -22,6 +22,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 mod agent_to_all;
+mod agent_to_recorder;
 mod channel_to_agent;
 mod events;
 mod names;
@@ -30,6 +31,7 @@ mod plant_to_agent;
 mod plant_to_recorder;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
+pub use agent_to_recorder::Assignment;
 pub use channel_to_agent::LinkSample;
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{vehicle_name, parse_vehicle};

@@ -16,7 +16,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event as ev, publish_subscribe as ps};
 
 use super::names;
-use super::{AgentOutput, Event, LinkSample, Measured, TickHeader, TruthState};
+use super::{AgentOutput, Assignment, Event, LinkSample, Measured, TickHeader, TruthState};
 
 /// The iceoryx2 service flavour of every port: inter-process.
 pub type Ipc = ipc::Service;
@@ -73,6 +73,8 @@ pub struct Ports {
     pub links: ps::PortFactory<Ipc, [LinkSample], TickHeader>,
     /// Anyone → recorder.
     pub events: ps::PortFactory<Ipc, Event, ()>,
+    /// Agents → recorder: formation re-assignments (eq. 3.50).
+    pub assignment: ps::PortFactory<Ipc, Assignment, ()>,
     /// Plant → agents: a new tick.
     pub tick: ev::PortFactory<Ipc>,
     /// Agents, channel → plant.
@@ -175,6 +177,16 @@ impl Bus {
             .max_nodes(nodes)
             .open_or_create()
             .map_err(ice("open", names::EVENTS))?;
+        let assignment = b(names::ASSIGNMENT)?
+            .publish_subscribe::<Assignment>()
+            .enable_safe_overflow(false)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .history_size(0)
+            .max_publishers(n)
+            .max_subscribers(2)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::ASSIGNMENT))?;
         let event = |name: &str, notifiers: usize, listeners: usize| -> Result<ev::PortFactory<Ipc>, BusError> {
             b(name)?
                 .event()
@@ -190,6 +202,7 @@ impl Bus {
             agent_output,
             links,
             events,
+            assignment,
             tick: event(names::TICK, 2, n + 1)?,
             plant_inbox: event(names::PLANT_INBOX, n + 2, 2)?,
             channel_inbox: event(names::CHANNEL_INBOX, n + 1, 2)?,
