@@ -329,3 +329,80 @@ pub fn wait_ready(listener: &Listener<Ipc>, timeout: Duration, mut ready: impl F
     })?;
     Ok(ready())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bus::Measured;
+
+    fn prefix(name: &str) -> String {
+        format!("fleettest{}{}_", std::process::id(), name)
+    }
+
+    fn cleanup(prefix: &str) {
+        for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+            if let Ok(rd) = std::fs::read_dir(dir) {
+                for e in rd.flatten() {
+                    if e.file_name().to_string_lossy().starts_with(prefix) {
+                        let _ = std::fs::remove_dir_all(e.path()).or_else(|_| std::fs::remove_file(e.path()));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn slices_travel_with_their_tick_and_limits_follow_the_fleet() {
+        let p = prefix("slices");
+        {
+            let bus = Bus::open(&p, "test", 3).unwrap();
+            let ports = bus.ports().unwrap();
+            let publ = Ports::slice_publisher(&ports.measurements, 4, "m").unwrap();
+            let sub = Ports::subscriber(&ports.measurements, 8, "m").unwrap();
+            let items: Vec<Measured> = (0..4).map(|i| Measured { vehicle: i, x: i as f64, ..Default::default() }).collect();
+            send_slice(&publ, 42, 0.042, &items).unwrap();
+            let s = sub.receive().unwrap().expect("a sample");
+            assert_eq!(s.user_header().tick, 42);
+            assert_eq!(s.payload(), &items[..]);
+            // Three agents may publish their outputs, a fourth may not: limits come from the fleet.
+            let pubs: Vec<_> = (0..3).map(|_| publisher(&ports.agent_output, "o").unwrap()).collect();
+            assert!(publisher(&ports.agent_output, "o").is_err());
+            drop(pubs);
+        }
+        cleanup(&p);
+    }
+
+    #[test]
+    fn runs_with_different_prefixes_do_not_meet() {
+        let (a, b) = (prefix("iso_a"), prefix("iso_b"));
+        {
+            let bus_a = Bus::open(&a, "a", 1).unwrap();
+            let bus_b = Bus::open(&b, "b", 1).unwrap();
+            let pa = bus_a.ports().unwrap();
+            let pb = bus_b.ports().unwrap();
+            let publ = Ports::slice_publisher(&pa.measurements, 1, "m").unwrap();
+            let sub_b = Ports::subscriber(&pb.measurements, 8, "m").unwrap();
+            let sub_a = Ports::subscriber(&pa.measurements, 8, "m").unwrap();
+            send_slice(&publ, 1, 0.001, &[Measured::default()]).unwrap();
+            assert!(sub_a.receive().unwrap().is_some());
+            assert!(sub_b.receive().unwrap().is_none());
+        }
+        cleanup(&a);
+        cleanup(&b);
+    }
+
+    #[test]
+    fn a_waiter_returns_when_data_is_there_and_times_out_when_not() {
+        let p = prefix("wait");
+        {
+            let bus = Bus::open(&p, "w", 1).unwrap();
+            let ports = bus.ports().unwrap();
+            let listener = Ports::listener(&ports.tick, "tick").unwrap();
+            let t0 = Instant::now();
+            assert!(!wait_ready(&listener, Duration::from_millis(20), || false).unwrap());
+            assert!(t0.elapsed() >= Duration::from_millis(20));
+            assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
+        }
+        cleanup(&p);
+    }
+}
