@@ -98,6 +98,8 @@ pub struct Finished {
     pub signal: Option<i32>,
     /// Each process's peak resident memory, KiB.
     pub peak_rss_kib: Vec<(String, u64)>,
+    /// Agents that died during the run (the run went on without them).
+    pub casualties: Vec<String>,
 }
 
 struct Proc {
@@ -223,6 +225,7 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
     let mut signal: Option<i32> = None;
     let mut terminating: Option<Instant> = None;
     let mut plant_done: Option<Instant> = None;
+    let mut casualties: Vec<String> = Vec::new();
     // After the plant's last tick the others end by themselves (the recorder may still be
     // writing); after SIGTERM every process has this long before it is killed.
     let grace = Duration::from_secs(20);
@@ -232,8 +235,15 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
         for p in procs.iter_mut() {
             if p.poll() {
                 let st = p.status.expect("just reaped");
-                if !st.success() && failure.is_none() && terminating.is_none() {
-                    failure = Some(format!("{} {}", p.name, describe(st)));
+                if !st.success() && terminating.is_none() {
+                    if p.name.starts_with("agent") && plant_done.is_none() {
+                        // A dead controller is a fault of the fleet, not of the run: the plant
+                        // switches its car off and logs the death; the others carry on.
+                        eprintln!("fleet: warning: {} {} during the run; its car's motors are off", p.name, describe(st));
+                        casualties.push(format!("{} {}", p.name, describe(st)));
+                    } else if failure.is_none() {
+                        failure = Some(format!("{} {}", p.name, describe(st)));
+                    }
                 }
             }
         }
@@ -273,7 +283,7 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
         failure = Some(format!("recorder {}", procs[0].status.map(describe).unwrap_or_default()));
     }
     let peak_rss_kib = procs.iter().map(|p| (p.name.clone(), p.max_rss_kib)).collect();
-    Ok(Finished { log: out.to_path_buf(), wall, failure, signal, peak_rss_kib })
+    Ok(Finished { log: out.to_path_buf(), wall, failure, signal, peak_rss_kib, casualties })
 }
 
 fn describe(st: ExitStatus) -> String {

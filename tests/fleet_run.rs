@@ -179,3 +179,48 @@ fn ctrl_c_finishes_the_log_and_removes_shared_memory() {
     // About 3 s at wall-clock pace, 1 kHz.
     assert!(states > 1000 && states < 10_000, "{states} states logged");
 }
+
+#[test]
+fn a_killed_agent_is_logged_and_the_run_finishes() {
+    let dir = TempDir::new("kill");
+    let child = Command::new(bin())
+        .args(["run", "--duration", "20", "--out", "kill.mcap"])
+        .current_dir(&dir.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Wait until the fleet runs, then SIGKILL vehicle 2's controller.
+    let t0 = Instant::now();
+    let victim = loop {
+        let found = std::fs::read_dir("/proc").unwrap().flatten().find_map(|e| {
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).to_string()).collect();
+            let ours = args.iter().any(|a| a.starts_with(&format!("fleet{pid}x")));
+            let agent2 = args.windows(2).any(|w| w[0] == "--vehicle" && w[1] == "2");
+            (ours && agent2).then(|| e.file_name().to_string_lossy().parse::<i32>().ok()).flatten()
+        });
+        if let Some(p) = found {
+            break p;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "agent 2 never started");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(Command::new("kill").args(["-KILL", &victim.to_string()]).status().unwrap().success());
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", describe(&["run (agent 2 killed)"], &out));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("agent 2 was killed by signal 9"));
+    assert!(roles_of(pid).is_empty(), "processes left: {:?}", roles_of(pid));
+    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+    python_validate(&dir.path("kill.mcap"));
+    let log = recorder::Log::load(&dir.path("kill.mcap")).unwrap();
+    let died: Vec<_> = log.events.iter().filter(|e| e.data.kind == "process_died").collect();
+    assert_eq!(died.len(), 1, "one death logged: {:?}", log.events.iter().map(|e| &e.data.message).collect::<Vec<_>>());
+    assert_eq!(died[0].data.vehicle.as_deref(), Some("2"));
+    // The run went on to its end; car 2 coasted to a stop with its motors off.
+    assert!(log.states["2"].last().unwrap().data.t > 19.9);
+    let last = &log.states["2"].last().unwrap().data;
+    assert!(last.v.abs() < 0.05 && !last.alive, "car 2 at the end: v = {}, alive = {}", last.v, last.alive);
+}

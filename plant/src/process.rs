@@ -102,6 +102,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let mut missed = 0u64;
     let wall0 = Instant::now();
     let mut got = vec![false; slots];
+    // Agents that missed a deadline and have not answered since; those whose process died.
+    let mut silent = vec![false; slots];
+    // Senders whose output of this tick the channel heard.
+    let mut heard = vec![false; slots];
+    let mut dead = vec![false; slots];
     for k in 0..ticks {
         let t = sim.t();
         if opts.realtime {
@@ -115,6 +120,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
 
         got.iter_mut().for_each(|g| *g = false);
         let mut links_done = false;
+        heard.iter_mut().for_each(|h| *h = false);
         let until = Instant::now() + deadline;
         loop {
             while let Some(sample) = outputs
@@ -149,9 +155,18 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             {
                 if sample.user_header().tick == k {
                     links_done = true;
+                    for l in sample.payload().iter().filter(|l| l.valid != 0) {
+                        if let Some(h) = heard.get_mut(l.from as usize) {
+                            *h = true;
+                        }
+                    }
                 }
             }
-            if links_done && got.iter().all(|&g| g) {
+            // The channel publishes tick k's links once it holds every agent's output of tick k,
+            // or once it has given up on a silent one. IMPORTANT: an output the channel heard may
+            // still be on its way here — a publisher blocked by the recorder's back-pressure
+            // delivers to one subscriber after another — so wait for every sender it heard.
+            if links_done && got.iter().zip(&heard).all(|(g, h)| *g || !*h) {
                 break;
             }
             let now = Instant::now();
@@ -166,17 +181,51 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             }
         }
         for (id, ok) in got.iter().enumerate() {
-            if !ok {
-                missed += 1;
-                let id = id as u32;
-                if sim.simulated(id) {
+            let id = id as u32;
+            if *ok {
+                if silent[id as usize] && !dead[id as usize] {
+                    silent[id as usize] = false;
+                    emit(
+                        Event::new(k, t, Role::Plant, EventKind::Warning, Level::Info, &format!(
+                            "agent {} answers again from tick {k}", vehicle_name(id)
+                        ))
+                        .vehicle(id),
+                        &mut seq,
+                    )?;
+                }
+                continue;
+            }
+            missed += 1;
+            if sim.simulated(id) {
+                if dead[id as usize] {
+                    sim.set_command(id, [0.0; 2], false);
+                } else {
                     sim.miss_deadline(id);
                 }
+            }
+            if silent[id as usize] {
+                continue;
+            }
+            silent[id as usize] = true;
+            let node = format!("agent-{}", vehicle_name(id));
+            if bus.dead_nodes().contains(&node) {
+                dead[id as usize] = true;
+                if sim.simulated(id) {
+                    sim.set_command(id, [0.0; 2], false);
+                }
+                emit(
+                    Event::new(k, t, Role::Plant, EventKind::ProcessDied, Level::Error, &format!(
+                        "agent {} died (its process is gone) before tick {k}: its car's motors are off for good",
+                        vehicle_name(id)
+                    ))
+                    .vehicle(id),
+                    &mut seq,
+                )?;
+            } else {
                 emit(
                     Event::new(k, t, Role::Plant, EventKind::DeadlineMissed, Level::Warning, &format!(
-                        "agent {} missed the deadline of tick {k} ({:?}): motors off for this tick",
-                        vehicle_name(id),
-                        deadline
+                        "agent {} missed the deadline of tick {k}: motors off until it answers again",
+                        vehicle_name(id)
                     ))
                     .vehicle(id),
                     &mut seq,

@@ -6,7 +6,8 @@
 //! agent 0…N and the links — and the plant has moved past it (its truth of tick k+1 is in; by
 //! then every process has sent everything it had for tick k, events included), in a fixed order:
 //! truth, agents by id, links, scene and frames when due, then the events of ticks ≤ k sorted by
-//! (tick, role, source, seq). Arrival order therefore never reaches the file.
+//! (tick, role, source, seq), then the re-assignments of ticks ≤ k sorted by (tick, solver).
+//! Arrival order therefore never reaches the file.
 //!
 //! A part that cannot come any more is given up, and the bucket written without it and counted
 //! as incomplete: truth or links once a later tick's arrived (one publisher each, in order),
@@ -27,8 +28,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::PortFactory;
 use plant::bus::{
-    AgentOutput, Bus, BusError, Event, EventKind, Ipc, Level, LinkSample, Ports, RECORDER_BUFFER,
-    Role, TickHeader, TruthState,
+    AgentOutput, Assignment, Bus, BusError, Event, EventKind, Ipc, Level, LinkSample, Ports,
+    RECORDER_BUFFER, Role, TickHeader, TruthState,
 };
 use plant::scenario::Scenario;
 
@@ -38,15 +39,17 @@ use crate::writer::{End, LogWriter, Losses, Summary, TickData};
 /// Sleep between drains that brought nothing.
 pub const IDLE_WAIT: Duration = Duration::from_micros(500);
 /// A bucket still missing parts is written once the plant is this many ticks ahead of it.
-pub const FORCE_LAG_TICKS: u64 = 256;
+pub const FORCE_LAG_TICKS: u64 = 64;
 /// With the plant gone, end after this long without any new sample.
 pub const PLANT_GONE_QUIET: Duration = Duration::from_millis(500);
 /// After the last tick, wait at most this long for the plant to leave (its last events).
 pub const END_GRACE: Duration = Duration::from_secs(1);
 /// Buckets written between two drains at most, so that queues never fill while writing.
 const BUCKETS_PER_PASS: usize = 64;
-/// Most ticks held in memory before the recorder stops reading (see [`record`]).
-const MAX_PENDING: usize = 2 * BUCKETS_PER_PASS;
+/// How far ahead of the next tick to write the recorder reads (see [`record`]). IMPORTANT: it
+/// must exceed [`FORCE_LAG_TICKS`], or a tick waiting for a dead agent would never be forced
+/// out and the recorder, the plant behind it, and the whole fleet would stall.
+const MAX_PENDING: usize = 2 * FORCE_LAG_TICKS as usize;
 
 /// One tick's samples as they arrive.
 #[derive(Debug, Clone, Default)]
@@ -70,6 +73,8 @@ pub struct Collector {
     /// Newest tick read from each agent.
     newest_agent: Vec<Option<u64>>,
     events: BTreeMap<(u64, u32, u32, u32, u64), Event>,
+    /// Re-assignments by (tick, solver, arrival), written with the events.
+    assignments: BTreeMap<(u64, u32, u64), Assignment>,
     arrivals: u64,
     losses: Losses,
 }
@@ -87,6 +92,7 @@ impl Collector {
             newest_link: None,
             newest_agent: vec![None; n_agents],
             events: BTreeMap::new(),
+            assignments: BTreeMap::new(),
             arrivals: 0,
             losses: Losses::default(),
         }
@@ -163,6 +169,13 @@ impl Collector {
         self.arrivals += 1;
         self.events
             .insert((e.tick, e.role, e.source, e.seq, self.arrivals), *e);
+    }
+
+    /// A re-assignment an agent solved (`/formation/assignment`); like an event, it is written
+    /// with the first bucket of a tick ≥ its own, after that bucket's events, or at the end.
+    pub fn add_assignment(&mut self, a: &Assignment) {
+        self.arrivals += 1;
+        self.assignments.insert((a.tick, a.solver, self.arrivals), *a);
     }
 
     /// Whether truth has arrived at all.
@@ -272,6 +285,13 @@ impl Collector {
             let e = entry.remove();
             w.write_event(&e)?;
         }
+        while let Some(entry) = self.assignments.first_entry() {
+            if upto.is_some_and(|k| entry.key().0 > k) {
+                break;
+            }
+            let a = entry.remove();
+            w.write_assignment(&a)?;
+        }
         Ok(())
     }
 
@@ -310,6 +330,7 @@ struct Subs {
     agents: Sub<AgentOutput, ()>,
     links: Sub<[LinkSample], TickHeader>,
     events: Sub<Event, ()>,
+    assignment: Sub<Assignment, ()>,
     agents_per_tick: usize,
 }
 
@@ -397,6 +418,11 @@ impl Subs {
             c.add_event(s.payload());
             n += 1;
         }
+        // Sent, like events, before the agent's output of their tick.
+        while let Some(s) = self.assignment.receive().map_err(recv_err("formation/assignment"))? {
+            c.add_assignment(s.payload());
+            n += 1;
+        }
         Ok(n)
     }
 }
@@ -412,8 +438,9 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
     let subs = Subs {
         truth: Ports::subscriber(&ports.truth, RECORDER_BUFFER, "truth")?,
         agents: Ports::subscriber(&ports.agent_output, RECORDER_BUFFER, "agent output")?,
-        links: Ports::subscriber(&ports.links, RECORDER_BUFFER, "links")?,
+        links: Ports::subscriber(&ports.links, 2 * RECORDER_BUFFER, "links")?,
         events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
+        assignment: Ports::subscriber(&ports.assignment, RECORDER_BUFFER, "formation/assignment")?,
         agents_per_tick: scenario.n_followers() + 1,
     };
     let mut writer = LogWriter::create(out, scenario)?;

@@ -15,10 +15,14 @@
 //!   the same log time, over all pairs and the whole run (`null` with fewer than two cars).
 //! - **Faults** come from `fault_onset` events (their kind from the scenario's fault at that
 //!   vehicle, channel and time). **detected_at_s**: the first `detected` event about that vehicle
-//!   at or after the onset. **recovered_at_s**: the first time t ≥ onset from which the
-//!   vehicle's error stays below [`RECOVERY_BAND_M`] for [`RECOVERY_HOLD_S`] (so the onset itself
-//!   when the error never left the band; `null` when it never settles back, e.g. an excluded
-//!   car). **peak_error_m**: the largest error from the onset to the recovery (or the end).
+//!   at or after the onset. **recovered_at_s**, from the agents' events too: `null` when the
+//!   vehicle was `excluded` at or after the onset; else the first `accommodated` event about it
+//!   at or after the onset (the agent compensates the fault and holds its slot again); and for a
+//!   law that reports neither (no fault tolerance, e.g. a `--baseline` run), the first time
+//!   t ≥ onset from which the vehicle's error stays below [`RECOVERY_BAND_M`] for
+//!   [`RECOVERY_HOLD_S`] (so the onset itself when the error never left the band; `null` when it
+//!   never settles back). **peak_error_m**: the largest error from the onset to the recovery (or
+//!   the end).
 //! - **Exclusion** comes from the first `excluded` event about the vehicle.
 //! - **dropped_messages** is the recorder's own count (metadata `recording`).
 //!
@@ -35,7 +39,7 @@ use plant::scenario::{FaultKind, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::topics::{DiagnosticsMsg, EventMsg, LinkMsg, ReferenceMsg, StateMsg, Topic};
+use crate::topics::{AssignmentMsg, DiagnosticsMsg, EventMsg, LinkMsg, ReferenceMsg, StateMsg, Topic};
 use crate::writer::{End, Losses, META_RECORDING, META_RUN, META_SCENARIO, simulated};
 
 /// A recovered error stays below this, m.
@@ -62,6 +66,8 @@ pub type DiagnosticsRow = Stamped<DiagnosticsMsg>;
 pub type LinkRow = Stamped<LinkMsg>;
 /// A row of `/events/structured`.
 pub type EventRow = Stamped<EventMsg>;
+/// A row of `/formation/assignment`.
+pub type AssignmentRow = Stamped<AssignmentMsg>;
 
 /// The `run` metadata.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -114,6 +120,8 @@ pub struct Log {
     pub links: BTreeMap<String, Vec<LinkRow>>,
     /// In log-time order.
     pub events: Vec<EventRow>,
+    /// Re-assignments, in log-time order (one per solver).
+    pub assignments: Vec<AssignmentRow>,
     /// Messages per topic (every channel of the file, zero included).
     pub counts: BTreeMap<String, u64>,
 }
@@ -196,6 +204,7 @@ impl Log {
             diagnostics: BTreeMap::new(),
             links: BTreeMap::new(),
             events: Vec::new(),
+            assignments: Vec::new(),
             counts: BTreeMap::new(),
         };
         if let Some(summary) = mcap::Summary::read(bytes).map_err(Error::mcap(path))? {
@@ -253,6 +262,13 @@ impl Log {
                         data,
                     });
                 }
+                Topic::Assignment => {
+                    let data = serde_json::from_slice(&msg.data).map_err(bad)?;
+                    log.assignments.push(Stamped {
+                        log_time_ns: ns,
+                        data,
+                    });
+                }
                 _ => {}
             }
         }
@@ -269,6 +285,7 @@ impl Log {
             v.sort_by_key(|r| r.log_time_ns);
         }
         log.events.sort_by_key(|r| r.log_time_ns);
+        log.assignments.sort_by_key(|r| r.log_time_ns);
         Ok(log)
     }
 
@@ -544,8 +561,18 @@ impl Report {
                     .events_about("detected", &vehicle)
                     .map(|d| d.t)
                     .find(|&t| t >= e.t - 1e-9);
-                let recovered_at_s =
-                    log.recovered_at(&vehicle, e.t, RECOVERY_BAND_M, RECOVERY_HOLD_S);
+                let after = |kind: &'static str| {
+                    log.events_about(kind, &vehicle)
+                        .map(|d| d.t)
+                        .find(|&t| t >= e.t - 1e-9)
+                };
+                let recovered_at_s = match (after("excluded"), after("accommodated")) {
+                    (Some(_), _) => None,
+                    (None, Some(t)) => Some(t),
+                    (None, None) => {
+                        log.recovered_at(&vehicle, e.t, RECOVERY_BAND_M, RECOVERY_HOLD_S)
+                    }
+                };
                 let peak_error_m = log.max_error(
                     &vehicle,
                     e.t - 1e-9,

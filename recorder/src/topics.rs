@@ -12,6 +12,7 @@
 //! | `/channel/links/<from>_<to>` | [`LinkMsg`] | same ticks, every link |
 //! | `/events` | [`crate::foxglove::Log`] | every event |
 //! | `/events/structured` | [`EventMsg`] | every event, beside `/events` |
+//! | `/formation/assignment` | [`AssignmentMsg`] | every re-assignment a car solved (eq. 3.50), one per solver |
 //! | `/scene` | [`crate::foxglove::SceneUpdate`] | `record.scene_hz` |
 //! | `/tf` | [`crate::foxglove::FrameTransforms`] | `record.scene_hz` |
 //!
@@ -28,6 +29,8 @@ pub const TF: &str = "/tf";
 pub const EVENTS: &str = "/events";
 /// Events with their fields.
 pub const EVENTS_STRUCTURED: &str = "/events/structured";
+/// Formation re-assignments (eq. 3.49–3.50).
+pub const ASSIGNMENT: &str = "/formation/assignment";
 
 /// `/plant/vehicles/<name>/state`.
 pub fn state(name: &str) -> String {
@@ -68,6 +71,8 @@ pub enum Topic<'a> {
     Events,
     /// `/events/structured`.
     EventsStructured,
+    /// `/formation/assignment`.
+    Assignment,
     /// `/scene`.
     Scene,
     /// `/tf`.
@@ -101,6 +106,7 @@ impl<'a> Topic<'a> {
         match topic {
             EVENTS => Self::Events,
             EVENTS_STRUCTURED => Self::EventsStructured,
+            ASSIGNMENT => Self::Assignment,
             SCENE => Self::Scene,
             TF => Self::Tf,
             _ => Self::Other,
@@ -378,6 +384,49 @@ pub struct EventMsg {
     pub message: String,
 }
 
+/// One re-assignment as one car solved it (`/formation/assignment`): the healthy cars, where
+/// they were (as broadcast, one control period before `t`), the new pattern's slots placed at the
+/// virtual vehicle (eq. 3.49), the slot each car takes and the total cost (eq. 3.50). Every
+/// healthy car solves it, so one re-assignment appears once per solver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AssignmentMsg {
+    /// When it was solved, s.
+    pub t: f64,
+    /// Tick k.
+    pub tick: u64,
+    /// The car that solved it.
+    pub solver: String,
+    /// The healthy cars, by id.
+    pub vehicles: Vec<String>,
+    /// p_i, their (x, y), m, world frame.
+    pub positions: Vec<[f64; 2]>,
+    /// S*, the pattern's slot offsets (x ahead, y left of the virtual vehicle), m.
+    pub offsets: Vec<[f64; 2]>,
+    /// p_j^v, the slots (x, y), m, world frame.
+    pub slots: Vec<[f64; 2]>,
+    /// The slot index each listed car takes.
+    pub assigned_slot: Vec<u32>,
+    /// Σ ‖p_i − p_{σ(i)}^v‖², m².
+    pub cost: f64,
+}
+
+impl From<&plant::bus::Assignment> for AssignmentMsg {
+    fn from(a: &plant::bus::Assignment) -> Self {
+        let n = (a.n as usize).min(plant::bus::MAX_FOLLOWERS);
+        Self {
+            t: a.t,
+            tick: a.tick,
+            solver: plant::bus::vehicle_name(a.solver),
+            vehicles: a.vehicles[..n].iter().map(|&v| plant::bus::vehicle_name(v)).collect(),
+            positions: a.positions[..n].to_vec(),
+            offsets: a.offsets[..n].to_vec(),
+            slots: a.slots[..n].to_vec(),
+            assigned_slot: a.assigned_slot[..n].to_vec(),
+            cost: a.cost,
+        }
+    }
+}
+
 const NUM: &str = "number";
 
 fn props(fields: &[(&str, serde_json::Value)]) -> serde_json::Value {
@@ -431,6 +480,8 @@ pub mod schema_name {
     pub const LINK: &str = "fleet.Link";
     /// [`super::EventMsg`].
     pub const EVENT: &str = "fleet.Event";
+    /// [`super::AssignmentMsg`].
+    pub const ASSIGNMENT: &str = "fleet.Assignment";
 }
 
 /// JSON schema of [`StateMsg`].
@@ -572,6 +623,54 @@ pub fn link_schema() -> String {
     )
 }
 
+/// JSON schema of [`AssignmentMsg`].
+pub fn assignment_schema() -> String {
+    let points = |desc: &str| {
+        json!({"type": "array", "items": {"type": "array", "items": {"type": NUM}, "minItems": 2, "maxItems": 2},
+               "description": desc})
+    };
+    let fields = [
+        ("t", num("when it was solved, s")),
+        (
+            "tick",
+            json!({"type": "integer", "minimum": 0, "description": "tick k"}),
+        ),
+        (
+            "solver",
+            json!({"type": "string", "description": "the car that solved it (1, 2, …)"}),
+        ),
+        (
+            "vehicles",
+            json!({"type": "array", "items": {"type": "string"}, "description": "the healthy cars, by id"}),
+        ),
+        (
+            "positions",
+            points("p_i: each listed car's (x, y) as broadcast one control period before t, m, world frame"),
+        ),
+        (
+            "offsets",
+            points("S*: the pattern's slot offsets, x ahead and y left of the virtual vehicle, m"),
+        ),
+        (
+            "slots",
+            points("p_j^v: the slots placed at the virtual vehicle (eq. 3.49), m, world frame"),
+        ),
+        (
+            "assigned_slot",
+            json!({"type": "array", "items": {"type": "integer", "minimum": 0},
+                   "description": "index into slots of each listed car"}),
+        ),
+        ("cost", num("Σ ‖p_i − p_σ(i)^v‖² at the optimum (eq. 3.50), m²")),
+    ];
+    let req: Vec<&str> = fields.iter().map(|f| f.0).collect();
+    object(
+        schema_name::ASSIGNMENT,
+        "A formation re-assignment as one car solved it",
+        &fields,
+        &req,
+    )
+}
+
 /// JSON schema of [`EventMsg`].
 pub fn event_schema() -> String {
     let opt = |desc: &str| json!({"type": ["string", "null"], "description": desc});
@@ -629,6 +728,7 @@ mod tests {
         assert_eq!(Topic::parse(&link("L", "3")), Topic::Link("L_3"));
         assert_eq!(Topic::parse("/events"), Topic::Events);
         assert_eq!(Topic::parse("/events/structured"), Topic::EventsStructured);
+        assert_eq!(Topic::parse("/formation/assignment"), Topic::Assignment);
         assert_eq!(Topic::parse("/x"), Topic::Other);
     }
 
@@ -650,6 +750,7 @@ mod tests {
             diagnostics_schema("x", &diag_keys("x")),
             link_schema(),
             event_schema(),
+            assignment_schema(),
         ] {
             let v: serde_json::Value = serde_json::from_str(&s).unwrap();
             assert!(v["title"].as_str().unwrap().starts_with("fleet."));

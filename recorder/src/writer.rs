@@ -24,8 +24,8 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 use plant::bus::{
-    AgentOutput, Event, EventKind, LEADER, LinkSample, Role, TruthState, VehicleId, truth_flags,
-    vehicle_name,
+    AgentOutput, Assignment, Event, EventKind, LEADER, LinkSample, Role, TruthState, VehicleId,
+    truth_flags, vehicle_name,
 };
 use plant::scenario::{ActuatorChannel, LeaderKind, Scenario};
 use serde::{Deserialize, Serialize};
@@ -34,8 +34,8 @@ use crate::error::Error;
 use crate::foxglove::{self, Timestamp};
 use crate::scene::SceneBuilder;
 use crate::topics::{
-    self, DiagnosticsMsg, ErrorMsg, EventMsg, Kinematics, LinkMsg, ReferenceMsg, StateMsg,
-    schema_name,
+    self, AssignmentMsg, DiagnosticsMsg, ErrorMsg, EventMsg, Kinematics, LinkMsg, ReferenceMsg,
+    StateMsg, schema_name,
 };
 
 /// Name of the metadata record holding the scenario.
@@ -172,6 +172,7 @@ pub struct LogWriter<W: Write + Seek> {
     links: BTreeMap<(VehicleId, VehicleId), u16>,
     events: u16,
     events_structured: u16,
+    assignment: u16,
     scene_channel: u16,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
@@ -313,6 +314,7 @@ impl<W: Write + Seek> LogWriter<W> {
             links: BTreeMap::new(),
             events: 0,
             events_structured: 0,
+            assignment: 0,
             scene_channel: 0,
             tf_channel: 0,
             topic_of: BTreeMap::new(),
@@ -326,7 +328,7 @@ impl<W: Write + Seek> LogWriter<W> {
         w.schema_error = w.schema(schema_name::ERROR, &topics::error_schema())?;
         w.schema_link = w.schema(schema_name::LINK, &topics::link_schema())?;
         // Channels in a fixed order: per vehicle by id its state (cars), reference,
-        // diagnostics and error (cars); the links in the scenario's order; events; scene.
+        // diagnostics and error (cars); the links in the scenario's order; events; assignments; scene.
         let ids = scenario.vehicle_ids();
         for &id in &ids {
             w.vehicle(id, Some(law_of(scenario, id)), simulated(scenario, id))?;
@@ -338,6 +340,8 @@ impl<W: Write + Seek> LogWriter<W> {
         w.events = w.channel(log, topics::EVENTS, BTreeMap::new())?;
         let ev = w.schema(schema_name::EVENT, &topics::event_schema())?;
         w.events_structured = w.channel(ev, topics::EVENTS_STRUCTURED, BTreeMap::new())?;
+        let asg = w.schema(schema_name::ASSIGNMENT, &topics::assignment_schema())?;
+        w.assignment = w.channel(asg, topics::ASSIGNMENT, BTreeMap::new())?;
         let scene = w.schema(foxglove::SCENE_UPDATE, foxglove::SCENE_UPDATE_SCHEMA)?;
         w.scene_channel = w.channel(scene, topics::SCENE, BTreeMap::new())?;
         let tf = w.schema(
@@ -602,6 +606,12 @@ impl<W: Write + Seek> LogWriter<W> {
             message: e.message().to_string(),
         };
         self.put(self.events_structured, ns, &msg)
+    }
+
+    /// Write one re-assignment to `/formation/assignment`, at its tick's time.
+    pub fn write_assignment(&mut self, a: &Assignment) -> Result<(), Error> {
+        let ns = a.tick * self.period_ns;
+        self.put(self.assignment, ns, &AssignmentMsg::from(a))
     }
 
     /// Messages written so far, per topic (every registered topic, zero included).

@@ -158,9 +158,11 @@ impl Bus {
         let links = b(names::LINKS)?
             .publish_subscribe::<[LinkSample]>()
             .user_header::<TickHeader>()
-            // A dead agent must not stall the channel; the recorder counts any gap it sees.
+            // A dead agent must not stall the channel; the recorder counts any gap it sees. Its
+            // queue is twice the others': back-pressure on the truth lets the plant run at most
+            // RECORDER_BUFFER ticks ahead of the recorder, so links never overflow it.
             .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
             .history_size(0)
             .max_publishers(1)
             .max_subscribers(n + 2)
@@ -207,6 +209,22 @@ impl Bus {
             plant_inbox: event(names::PLANT_INBOX, n + 2, 2)?,
             channel_inbox: event(names::CHANNEL_INBOX, n + 1, 2)?,
         })
+    }
+
+    /// Names of this run's nodes whose process died without cleaning up (a crash, SIGKILL).
+    /// iceoryx2 notices a dead node only when someone looks, so whoever needs to know asks.
+    pub fn dead_nodes(&self) -> Vec<String> {
+        use iceoryx2::node::{NodeState, NodeView};
+        let mut dead = Vec::new();
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                if let Some(d) = view.details() {
+                    dead.push(d.name().to_string());
+                }
+            }
+            CallbackProgression::Continue
+        });
+        dead
     }
 
     /// Ok unless SIGINT/SIGTERM arrived (checks without sleeping).
