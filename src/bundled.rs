@@ -6,6 +6,11 @@ use std::path::{Path, PathBuf};
 /// (name, TOML text).
 pub const SCENARIOS: &[(&str, &str)] = &[
     ("ch3-formation", include_str!("../scenarios/ch3-formation.toml")),
+    ("ch3-partial-fault", include_str!("../scenarios/ch3-partial-fault.toml")),
+    ("ch3-severe-fault", include_str!("../scenarios/ch3-severe-fault.toml")),
+    ("ch3-reassignment", include_str!("../scenarios/ch3-reassignment.toml")),
+    ("ch4-fading", include_str!("../scenarios/ch4-fading.toml")),
+    ("ch4-fading-faults", include_str!("../scenarios/ch4-fading-faults.toml")),
 ];
 
 /// The default scenario of `fleet run`.

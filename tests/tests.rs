@@ -9,3 +9,8 @@ mod cli;
 mod fleet_run;
 // The log's truth obeys the kinematics; the in-process twin agrees with the processes.
 mod physics;
+// Chapter 3 (DFTFC): partial fault, severe fault, re-assignment as real fleets, their done-when
+// numbers from the logs, at 1 ms and 10 ms, and a byte-identical re-run.
+mod ch3;
+// Chapter 4 (FTCC): both scenarios as real fleets, their done-when numbers from the logs.
+mod ch4;

@@ -49,8 +49,10 @@
 
 #![deny(missing_docs)]
 
+pub mod assignment;
 pub mod control;
 pub mod error;
+pub mod observer;
 pub mod process;
 pub mod runtime;
 pub mod reference;

@@ -54,6 +54,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let tick_listener = Ports::listener(&ports.tick, "tick").map_err(bus_err)?;
     let out_pub = publisher(&ports.agent_output, "agents/output").map_err(bus_err)?;
     let events_pub = publisher(&ports.events, "events").map_err(bus_err)?;
+    let assignment_pub = publisher(&ports.assignment, "formation/assignment").map_err(bus_err)?;
     let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
 
     let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains { vehicle: name.clone(), source })?;
@@ -92,9 +93,14 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         while let Some(sample) = links.receive().map_err(|e| ice_err(&name, "receive", e))? {
             agent.hear(sample.user_header().tick, sample.payload());
         }
-        let (out, events) = agent.step(k, m);
+        let (out, events, assignment) = agent.step(k, m);
         for ev in events {
             events_pub.send_copy(ev).map_err(|e| ice_err(&name, "send", e))?;
+        }
+        // Like events, before the output: the recorder writes tick k once every output of tick k
+        // is in, and by then this is too.
+        if let Some(a) = assignment {
+            assignment_pub.send_copy(a).map_err(|e| ice_err(&name, "send", e))?;
         }
         out_pub.send_copy(out).map_err(|e| ice_err(&name, "send", e))?;
         // Only the channel is woken: it wakes the plant once it has every agent's output, which

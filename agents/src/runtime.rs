@@ -10,9 +10,10 @@
 use std::collections::BTreeMap;
 
 use plant::Scenario;
-use plant::bus::{AgentOutput, Broadcast, Event, LEADER, LinkSample, MAX_DIAG, Measured, Role, VehicleId};
+use plant::bus::{self, AgentOutput, Broadcast, Event, LEADER, LinkSample, MAX_DIAG, MAX_FOLLOWERS, Measured, Role, VehicleId};
 use plant::scenario::{LeaderKind, Path2};
 
+use crate::assignment::Assignment;
 use crate::control::{self, Input, Law, Neighbour};
 use crate::error::GainsError;
 
@@ -78,8 +79,9 @@ impl Agent {
         }
     }
 
-    /// Run tick `k` on measurement `m`; returns the output to publish and the law's events.
-    pub fn step(&mut self, k: u64, m: Measured) -> (AgentOutput, Vec<Event>) {
+    /// Run tick `k` on measurement `m`; returns the output to publish, the law's events and the
+    /// re-assignment it solved this tick, if any (for `fleet/formation/assignment`).
+    pub fn step(&mut self, k: u64, m: Measured) -> (AgentOutput, Vec<Event>, Option<bus::Assignment>) {
         let t = k as f64 * self.period;
         let mut out = AgentOutput { tick: k, t, vehicle: self.me, ..Default::default() };
         let Some(law) = self.law.as_mut() else {
@@ -87,7 +89,7 @@ impl Agent {
             let now = control::leader::leader_broadcast(&self.leader_path, t);
             out.state = control::leader::leader_broadcast(&self.leader_path, ahead);
             out.reference = [now.x, now.y, now.phi];
-            return (out, Vec::new());
+            return (out, Vec::new(), None);
         };
         let heard = &self.heard;
         let neighbour = |l: &Link| match heard.get(&l.from) {
@@ -132,6 +134,22 @@ impl Agent {
                 ev
             })
             .collect();
-        (out, events)
+        let assignment = o.assignment.as_ref().map(|a| to_bus(k, a));
+        (out, events, assignment)
     }
+}
+
+/// The bus form of a re-assignment solved at tick `k` (at most [`MAX_FOLLOWERS`] cars).
+fn to_bus(k: u64, a: &Assignment) -> bus::Assignment {
+    let mut m = bus::Assignment { tick: k, t: a.t, solver: a.solver, cost: a.cost, ..Default::default() };
+    let n = a.vehicles.len().min(MAX_FOLLOWERS);
+    m.n = n as u32;
+    for i in 0..n {
+        m.vehicles[i] = a.vehicles[i];
+        m.positions[i] = a.positions[i];
+        m.offsets[i] = a.offsets.get(i).copied().unwrap_or_default();
+        m.slots[i] = a.slots.get(i).copied().unwrap_or_default();
+        m.assigned_slot[i] = a.assigned_slot[i] as u32;
+    }
+    m
 }

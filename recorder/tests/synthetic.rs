@@ -6,7 +6,8 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use plant::bus::{
-    AgentOutput, Broadcast, Event, EventKind, Level, LinkSample, Role, TruthState, truth_flags,
+    AgentOutput, Assignment, Broadcast, Event, EventKind, Level, LinkSample, Role, TruthState,
+    truth_flags,
 };
 use plant::scenario::Scenario;
 use recorder::process::Collector;
@@ -209,6 +210,28 @@ fn events() -> Vec<Event> {
     vec![start, onset, detected, excluded]
 }
 
+/// A re-assignment of tick 4 as each healthy car (1 and 2) solved it, solver 2's first.
+fn assignments() -> Vec<Assignment> {
+    [2, 1]
+        .map(|solver| {
+            let mut a = Assignment {
+                tick: 4,
+                t: 0.04,
+                solver,
+                n: 2,
+                cost: 0.25,
+                ..Default::default()
+            };
+            a.vehicles[..2].copy_from_slice(&[1, 2]);
+            a.positions[..2].copy_from_slice(&[[0.0, 1.0], [0.0, -1.0]]);
+            a.offsets[..2].copy_from_slice(&[[0.0, 0.5], [0.0, -0.5]]);
+            a.slots[..2].copy_from_slice(&[[0.0, 0.5], [0.0, -0.5]]);
+            a.assigned_slot[..2].copy_from_slice(&[0, 1]);
+            a
+        })
+        .to_vec()
+}
+
 /// Write the synthetic run straight through the writer.
 fn write_direct(s: &Scenario) -> Vec<u8> {
     let mut w = LogWriter::new(Cursor::new(Vec::new()), s, Path::new("memory")).unwrap();
@@ -224,6 +247,11 @@ fn write_direct(s: &Scenario) -> Vec<u8> {
         .unwrap();
         for e in evs.iter().filter(|e| e.tick == d.tick) {
             w.write_event(e).unwrap();
+        }
+        let mut asg: Vec<Assignment> = assignments().into_iter().filter(|a| a.tick == d.tick).collect();
+        asg.sort_by_key(|a| a.solver);
+        for a in &asg {
+            w.write_assignment(a).unwrap();
         }
     }
     let (summary, cur) = w.finish(Losses::default(), End::Complete).unwrap();
@@ -247,6 +275,9 @@ fn write_collected(s: &Scenario, reverse_arrival: bool) -> Vec<u8> {
         for e in &evs {
             c.add_event(e);
         }
+        for a in assignments().iter().rev() {
+            c.add_assignment(a);
+        }
         for d in &data {
             c.add_links(d.tick, d.t, &d.links);
             for a in &d.agents {
@@ -264,6 +295,9 @@ fn write_collected(s: &Scenario, reverse_arrival: bool) -> Vec<u8> {
             c.add_links(d.tick, d.t, &d.links);
             for e in evs.iter().filter(|e| e.tick == d.tick) {
                 c.add_event(e);
+            }
+            for a in assignments().iter().filter(|a| a.tick == d.tick) {
+                c.add_assignment(a);
             }
             c.write_ready(&mut w, usize::MAX, false).unwrap();
         }
@@ -346,12 +380,21 @@ fn report_from_synthetic_log() {
         ("/channel/links/1_2", 5),
         ("/events", 4),
         ("/events/structured", 4),
+        ("/formation/assignment", 2),
         ("/scene", 3),
         ("/tf", 3),
     ];
     let want: std::collections::BTreeMap<String, u64> =
         want.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
     assert_eq!(log.counts, want);
+
+    // Both solvers' copies of the re-assignment, in solver order whatever the arrival order.
+    let solvers: Vec<&str> = log.assignments.iter().map(|a| a.data.solver.as_str()).collect();
+    assert_eq!(solvers, ["1", "2"]);
+    let a = &log.assignments[0];
+    assert_eq!(a.log_time_ns, 40_000_000);
+    assert_eq!((a.data.vehicles.clone(), a.data.assigned_slot.clone()), (vec!["1".to_string(), "2".into()], vec![0, 1]));
+    assert_eq!(a.data.slots[1], [0.0, -0.5]);
 
     // RMS over [settle = 0.02 s, end]: ticks 2, 3, 4.
     let rms1 = ((0.1f64.powi(2) + 0.05f64.powi(2) + 0.0) / 3.0).sqrt();

@@ -6,6 +6,7 @@ mod report;
 mod roles;
 mod run;
 mod scenarios;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +35,9 @@ enum Command {
     Check(check::Args),
     /// Measure ticks per second of the fleet (multi-process, in-process, Unix sockets).
     Bench(bench::Args),
+    /// Chapter 4's fading sweep as markdown (docs/ftcc-sweep.md).
+    #[command(hide = true, name = "sweep-ch4")]
+    SweepCh4(sweep::Args),
     /// Role: the plant process of a run.
     #[command(hide = true)]
     Plant(roles::PlantArgs),
@@ -92,6 +96,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
         Command::Bench(a) => bench::execute(a),
+        Command::SweepCh4(a) => sweep::execute(a),
         Command::Plant(a) => roles::plant(a),
         Command::Channel(a) => roles::channel(a),
         Command::Recorder(a) => roles::recorder(a),

@@ -46,6 +46,9 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     let opts = launch::LaunchOptions { realtime: a.realtime, keep_run_dir: a.keep_run_dir, quiet: false };
     let finished = launch::launch(&scenario, &out, &opts)?;
     launch::outcome(&finished)?;
+    for c in &finished.casualties {
+        eprintln!("fleet: note: {c}; the log names it on /events");
+    }
     let report = recorder::report::report(&out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

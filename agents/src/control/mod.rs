@@ -9,6 +9,9 @@
 //! | law (`control.law`) | file            | thesis                                               |
 //! |---------------------|-----------------|------------------------------------------------------|
 //! | `formation`         | [`formation`]   | ch. 3 Stage 1 (eq. 3.6–3.12) over a computed-torque velocity loop |
+//! | `dftfc`             | [`dftfc`]       | ch. 3 Stages 1 + 2: HOSM observer, super-twisting, severity, re-assignment (eq. 3.17–3.50) |
+//! | `ftcc_smc`          | [`ftcc_smc`]    | ch. 4 SMC under fading (eq. 4.10–4.16) on consistent dimensions ([`consensus`]) |
+//! | `ftcc_itsm`         | [`ftcc_itsm`]   | ch. 4 ITSM FTCC under fading and faults (eq. 4.28–4.33) on consistent dimensions |
 //! | (leader, id 0)      | [`leader`]      | the virtual vehicle of ch. 3 / the virtual leader of ch. 4–5 |
 //!
 //! [`build`] picks the law for a vehicle, [`validate`] checks `[control.gains]` before any
@@ -24,13 +27,18 @@ use plant::bus::{Broadcast, EventKind, LEADER, Level, MAX_DIAG, Measured, Vehicl
 use plant::scenario::{Control, LeaderKind};
 use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 
+use crate::assignment::Assignment;
 use crate::error::GainsError;
 
+pub mod dftfc;
+pub mod consensus;
 pub mod formation;
+pub mod ftcc_itsm;
+pub mod ftcc_smc;
 pub mod leader;
 
 /// The laws [`build`] knows, by their `control.law` name.
-pub const KNOWN_LAWS: &[&str] = &[formation::NAME];
+pub const KNOWN_LAWS: &[&str] = &[formation::NAME, dftfc::NAME, ftcc_smc::NAME, ftcc_itsm::NAME];
 
 /// One vehicle this car hears: the leader, or a follower neighbour.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,6 +96,8 @@ pub struct Output {
     pub diag: [f64; MAX_DIAG],
     /// Events of this tick.
     pub events: Vec<LawEvent>,
+    /// A re-assignment this car solved this tick (eq. 3.50), for `/formation/assignment`.
+    pub assignment: Option<Assignment>,
 }
 
 /// Something a law wants logged (detection, exclusion, a warning, …).
@@ -132,6 +142,9 @@ pub fn build(scenario: &Scenario, me: VehicleId) -> Result<Box<dyn Law>, GainsEr
     }
     match scenario.control.law.as_str() {
         formation::NAME => Ok(Box::new(formation::Formation::new(scenario, me)?)),
+        ftcc_smc::NAME => Ok(Box::new(ftcc_smc::FtccSmc::new(scenario, me)?)),
+        ftcc_itsm::NAME => Ok(Box::new(ftcc_itsm::FtccItsm::new(scenario, me)?)),
+        dftfc::NAME => Ok(Box::new(dftfc::Dftfc::new(scenario, me)?)),
         other => Err(unknown_law(other)),
     }
 }
@@ -141,6 +154,9 @@ pub fn build(scenario: &Scenario, me: VehicleId) -> Result<Box<dyn Law>, GainsEr
 pub fn diagnostic_names(law: &str) -> &'static [&'static str] {
     match law {
         formation::NAME => formation::DIAGNOSTICS,
+        ftcc_smc::NAME => ftcc_smc::DIAGNOSTICS,
+        ftcc_itsm::NAME => ftcc_itsm::DIAGNOSTICS,
+        dftfc::NAME => dftfc::DIAGNOSTICS,
         leader::NAME => leader::DIAGNOSTICS,
         _ => &[],
     }
@@ -155,6 +171,12 @@ pub fn validate(scenario: &Scenario) -> Result<Vec<String>, GainsError> {
             let gains = formation::Gains::from_control(&scenario.control)?;
             Ok(gains.warnings(scenario))
         }
+        dftfc::NAME => {
+            let (gains, stage1) = dftfc::Gains::from_control(&scenario.control)?;
+            Ok(gains.warnings(&stage1, scenario))
+        }
+        ftcc_smc::NAME => Ok(ftcc_smc::Gains::from_control(&scenario.control)?.warnings(scenario)),
+        ftcc_itsm::NAME => Ok(ftcc_itsm::Gains::from_control(&scenario.control)?.warnings(scenario)),
         other => Err(unknown_law(other)),
     }
 }

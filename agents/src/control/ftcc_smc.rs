@@ -1,0 +1,580 @@
+//! `ftcc_smc`: chapter 4's consensus tracking under fading channels — the sliding mode law of
+//! Theorem 2, eq. 4.15–4.16 — on consistent dimensions.
+//!
+//! One step (the derivation is in `docs/thesis-map.md`, "Chapter 4 — FTCC"):
+//!
+//! 1. **Consensus errors** (eq. 4.10 with 4.11): [`consensus::Consensus::errors`] sums each
+//!    quantity over the leader (b_i) and the neighbours heard (a_ij), the faded fields of every
+//!    neighbour divided by the δ* it knows (`compensate_fading`), and projects them into the
+//!    car's channels: e1 = (t̂·E_xy, E_ψ + λ) in (m, rad), e2 = ė1 in (m/s, rad/s); the lateral
+//!    error is folded into the steering reference by λ.
+//! 2. **Surface** (eq. 4.16): s = e2 + C e1, C = diag(c_v, c_w) (the print's scalar c, per
+//!    channel: the steering channel must be faster than the lateral dynamics it carries).
+//! 3. **Reaching law** (eq. 4.15, one row): the desired acceleration
+//!    ω̄̇_d = ω̄̇_S + (1/W_i) [−C e2 − K₁ s − (K₂ + ζ (μ₁|e1| + μ₂|e2|)) ⊙ sat(s/φ)], with ω̄̇_S the
+//!    slot's (the leader's, in the world frame: eq. 4.15's b ⊗ M̄⁻¹τ_l after (L_m + B)⁻¹) and
+//!    W_i = b_i + Σ a_ij the diagonal of row i of L_m + B: the distributed form of the printed
+//!    (L_m + B)⁻¹, which needs every car's s. sign(s) is the boundary-layer sat(s/φ); the
+//!    Lipschitz term ζ(μ₁‖ε₁‖ + μ₂‖ε₂‖) is taken channel by channel so that m and rad never add.
+//! 4. **Torque**: τ = B̄⁻¹(M̄ ω̄̇_d + V̄ ω̄ − f) on the nominal car (eq. 4.15's M̄ (…), with the B̄⁻¹
+//!    and the nominal drift the print leaves to the Lipschitz bound), saturated to ±tau_max.
+//!
+//! `control.baseline` drops the robust switching terms, K₂ and the Lipschitz term: what is left
+//! is a linear consensus law over the same surface, still dividing by δ*.
+
+use nalgebra::Vector2;
+use plant::Scenario;
+use plant::VehicleParams;
+use plant::bus::{LEADER, VehicleId};
+use plant::scenario::{Control, LeaderKind};
+use serde::{Deserialize, Serialize};
+
+use super::consensus::{self, Consensus, Fold, OffsetFrame, sat};
+use super::{Input, Law, Output, parse_gains};
+use crate::error::GainsError;
+
+/// `control.law` name of this law.
+pub const NAME: &str = "ftcc_smc";
+
+/// Names of [`Output::diag`] written by [`FtccSmc`], in order.
+pub const DIAGNOSTICS: &[&str] = &[
+    "e1_v",        // 0: e1, drive channel: t̂·E_xy, m
+    "e1_w",        // 1: e1, steering channel: E_ψ + λ, rad
+    "e2_v",        // 2: e2 = ė1, drive channel, m/s
+    "e2_w",        // 3: e2, steering channel, rad/s
+    "s_v",         // 4: s = e2 + C e1, drive, m/s
+    "s_w",         // 5: s, steering, rad/s
+    "lateral",     // 6: n̂·E_xy, lateral consensus error, m
+    "heading",     // 7: E_φ, heading sum over faded headings, logged only (not used), rad
+    "fold",        // 8: λ, rad
+    "raw_x",       // 9: E_x of eq. 4.10, m
+    "raw_y",       // 10: E_y, m
+    "raw_psi",     // 11: E_ψ, rad
+    "raw_v",       // 12: E_v, m/s
+    "raw_w",       // 13: E_w, rad/s
+    "a_v",         // 14: v̇_d, m/s²
+    "a_w",         // 15: ẇ_d, rad/s²
+    "tau_drive",   // 16: τ₁ before saturation, N·m
+    "tau_steer",   // 17: τ₂ before saturation, N·m
+    "saturated",   // 18: 1 drive + 2 steering
+    "weight",      // 19: W_i = b_i + Σ a_ij heard
+    "n_consensus", // 20: vehicles in the sums, leader included
+    "psi_ref",     // 21: ψ_S, the slot's steering angle, rad
+    "v_ref",       // 22: v_S, the slot's speed, m/s
+    "leader_age",  // 23: age of the leader's broadcast, s (−1: not heard)
+];
+
+/// Gains of `ftcc_smc`, read from `[control.gains]`; every key is optional. The thesis prints no
+/// gains for chapter 4; the defaults are the ones `scenarios/ch4-fading.toml` was tuned with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// c of eq. 4.16 per channel (drive, steering), 1/s (default [1, 12]).
+    pub c: [f64; 2],
+    /// k₁ of eq. 4.15, linear reaching, 1/s (default [2, 24]).
+    pub k1: [f64; 2],
+    /// k₂ of eq. 4.15, switching gain, (m/s², rad/s²) (default [0.05, 2]).
+    pub k2: [f64; 2],
+    /// ζ of eq. 4.15 (default 1).
+    pub zeta: f64,
+    /// μ₁ of Assumption 2, per channel, (1/s², 1/s²) (default [0.5, 5]).
+    pub mu1: [f64; 2],
+    /// μ₂ of Assumption 2, per channel, 1/s (default [0.5, 5]).
+    pub mu2: [f64; 2],
+    /// φ, boundary layer of sat(s/φ) replacing sign(s), (m/s, rad/s) (default [0.05, 0.5]).
+    pub boundary: [f64; 2],
+    /// k_lat of the fold, rad per m (default 4).
+    pub k_lateral: f64,
+    /// k_head of the fold, rad per rad (default 1.4).
+    pub k_heading: f64,
+    /// λ_max, the fold's bound, rad (default 0.5).
+    pub fold_max: f64,
+    /// Frame of the followers' offsets: `world` (the thesis' Δ_iL, default) or `leader`.
+    pub offset_frame: OffsetFrame,
+    /// Divide the faded fields by δ* (eq. 4.11; default true). False only for the sweep's
+    /// strawman.
+    pub compensate_fading: bool,
+    /// Extrapolate each broadcast over its age (default true).
+    pub predict: bool,
+    /// Broadcasts older than this are ignored, s (default 0.5; never below one period).
+    pub max_age: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            c: [1.0, 12.0],
+            k1: [2.0, 24.0],
+            k2: [0.05, 2.0],
+            zeta: 1.0,
+            mu1: [0.5, 5.0],
+            mu2: [0.5, 5.0],
+            boundary: [0.05, 0.5],
+            k_lateral: 4.0,
+            k_heading: 1.4,
+            fold_max: 0.5,
+            offset_frame: OffsetFrame::World,
+            compensate_fading: true,
+            predict: true,
+            max_age: 0.5,
+        }
+    }
+}
+
+/// Range checks shared by the chapter 4 laws: each `(key, value)` must be a positive number.
+pub(crate) fn positive(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
+    for (k, v) in pairs {
+        if !(v.is_finite() && *v > 0.0) {
+            return Err(GainsError::Invalid {
+                law: law.into(),
+                key: (*k).into(),
+                message: format!("must be a positive number, got {v}"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// … and `≥ 0`.
+pub(crate) fn non_negative(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
+    for (k, v) in pairs {
+        if !(v.is_finite() && *v >= 0.0) {
+            return Err(GainsError::Invalid {
+                law: law.into(),
+                key: (*k).into(),
+                message: format!("must be ≥ 0, got {v}"),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn min2(x: [f64; 2]) -> f64 {
+    x[0].min(x[1])
+}
+
+impl Gains {
+    /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
+    pub fn from_control(control: &Control) -> Result<Self, GainsError> {
+        let g: Self = parse_gains(NAME, control)?;
+        positive(
+            NAME,
+            &[
+                ("c", min2(g.c)),
+                ("k1", min2(g.k1)),
+                ("boundary", min2(g.boundary)),
+                ("k_lateral", g.k_lateral),
+                ("k_heading", g.k_heading),
+                ("fold_max", g.fold_max),
+            ],
+        )?;
+        non_negative(
+            NAME,
+            &[
+                ("k2", min2(g.k2)),
+                ("zeta", g.zeta),
+                ("mu1", min2(g.mu1)),
+                ("mu2", min2(g.mu2)),
+                ("max_age", g.max_age),
+            ],
+        )?;
+        Ok(g)
+    }
+
+    /// The fold's gains.
+    pub fn fold(&self) -> Fold {
+        Fold {
+            k_lateral: self.k_lateral,
+            k_heading: self.k_heading,
+            max: self.fold_max,
+        }
+    }
+
+    /// Legal but doubtful settings for this scenario, one sentence each, naming the key.
+    pub fn warnings(&self, scenario: &Scenario) -> Vec<String> {
+        let tc = scenario.timing.control_period_s;
+        let mut w = Vec::new();
+        for (k, x) in [
+            ("c", self.c[0].max(self.c[1])),
+            ("k1", self.k1[0].max(self.k1[1])),
+        ] {
+            if x * tc > 0.5 {
+                w.push(format!(
+                    "{k}: {k}·T_c = {:.2} > 0.5 at T_c = {tc} s: the discrete loop rings",
+                    x * tc
+                ));
+            }
+        }
+        if self.c[1] < 2.0 * self.lateral_rate(scenario) {
+            w.push(format!(
+                "c[1] = {}: the steering channel is not twice as fast as the lateral dynamics it carries ({:.1} rad/s)",
+                self.c[1],
+                self.lateral_rate(scenario)
+            ));
+        }
+        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
+        if !self.compensate_fading && !scenario.fading.is_empty() {
+            w.push(
+                "compensate_fading = false: faded positions are used as received, biased by δ*"
+                    .into(),
+            );
+        }
+        w
+    }
+
+    /// ω_n of the fold's lateral dynamics at the path's fastest speed (ψ = 0), rad/s.
+    fn lateral_rate(&self, scenario: &Scenario) -> f64 {
+        let vmax = (0..=200)
+            .map(|k| {
+                crate::reference::evaluate(
+                    &scenario.leader.path,
+                    k as f64 * scenario.duration_s / 200.0,
+                )
+                .speed()
+            })
+            .fold(0.0, f64::max);
+        vmax * (self.k_lateral / scenario.vehicle.l).sqrt()
+    }
+}
+
+/// Chapter 4's sliding mode consensus law under fading (eq. 4.15–4.16); see the module docs.
+#[derive(Debug, Clone)]
+pub struct FtccSmc {
+    me: VehicleId,
+    gains: Gains,
+    model: VehicleParams,
+    consensus: Consensus,
+    baseline: bool,
+}
+
+impl FtccSmc {
+    /// The law of follower `me` in `scenario`.
+    pub fn new(scenario: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
+        let gains = Gains::from_control(&scenario.control)?;
+        if me == LEADER || scenario.follower(me).is_none() {
+            return Err(GainsError::NoSuchVehicle {
+                law: NAME.into(),
+                vehicle: me,
+            });
+        }
+        Ok(Self::with_gains(me, gains, scenario))
+    }
+
+    /// The law with explicit gains (the rest from `scenario`: nominal car, path, leader kind,
+    /// `control.baseline`).
+    pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
+        let mut consensus = Consensus::new(
+            scenario.leader.path.clone(),
+            gains.offset_frame,
+            scenario.vehicle.l,
+            gains.fold(),
+            gains.max_age,
+            gains.predict,
+        );
+        if scenario.leader.kind == LeaderKind::Car {
+            consensus = consensus.with_car_leader();
+        }
+        Self {
+            me,
+            gains,
+            model: scenario.vehicle.clone(),
+            consensus,
+            baseline: scenario.control.baseline,
+        }
+    }
+
+    /// The gains in use.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+}
+
+impl Law for FtccSmc {
+    fn step(&mut self, input: &Input) -> Output {
+        let g = &self.gains;
+        let e = self.consensus.errors(input, g.compensate_fading);
+        let c = Vector2::new(g.c[0], g.c[1]);
+        let s = e.e2 + c.component_mul(&e.e1);
+        let w = if e.weight > 0.0 { e.weight } else { 1.0 };
+        let mut push = Vector2::zeros();
+        for k in 0..2 {
+            let robust = if self.baseline {
+                0.0
+            } else {
+                g.k2[k] + g.zeta * (g.mu1[k] * e.e1[k].abs() + g.mu2[k] * e.e2[k].abs())
+            };
+            push[k] = -c[k] * e.e2[k] - g.k1[k] * s[k] - robust * sat(s[k], g.boundary[k]);
+        }
+        let a = e.slot.omega_dot + push / w;
+        let raw = consensus::computed_torque(&self.model, &input.meas, &a);
+        let (tau, saturated) = consensus::saturate(&raw, self.model.tau_max);
+
+        let mut out = Output {
+            tau,
+            motors_on: true,
+            health: 1.0,
+            fault_estimate: [0.0; 2],
+            slot: self.me as i32 - 1,
+            reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
+            ..Default::default()
+        };
+        let diag = [
+            e.e1.x,
+            e.e1.y,
+            e.e2.x,
+            e.e2.y,
+            s.x,
+            s.y,
+            e.lateral,
+            e.raw.phi,
+            e.fold,
+            e.raw.xy.x,
+            e.raw.xy.y,
+            e.raw.psi,
+            e.raw.v,
+            e.raw.w,
+            a.x,
+            a.y,
+            raw.x,
+            raw.y,
+            saturated,
+            e.weight,
+            f64::from(e.terms),
+            e.slot.psi,
+            e.slot.omega.x,
+            e.leader_age,
+        ];
+        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
+        out.diag[..diag.len()].copy_from_slice(&diag);
+        out
+    }
+
+    fn reset(&mut self) {
+        self.consensus.reset();
+    }
+
+    fn name(&self) -> &'static str {
+        NAME
+    }
+}
+
+/// A closed loop for the chapter 4 laws' tests: the plant's own `Sim` (RK4, actuators, faults,
+/// noise as the scenario says) and one follower that hears only the (virtual) leader.
+#[cfg(test)]
+pub(crate) mod testkit {
+    use plant::bus::{Broadcast, LEADER, TruthState};
+    use plant::{Scenario, Sim};
+
+    use crate::control::{Input, Law, Neighbour, Output};
+
+    /// The chapter 4 path (eq. 4.45 at u = 0.5t + 3π/2) and car, one follower pinned to the
+    /// leader with offset 0, starting `start` = (along, left, heading°) off its slot; `extra` is
+    /// appended (gains, faults, noise, …).
+    pub fn scenario(law: &str, start: [f64; 3], extra: &str) -> Scenario {
+        let (x, y) = (
+            start[0] * 26.57f64.to_radians().cos() - start[1] * 26.57f64.to_radians().sin(),
+            start[0] * 26.57f64.to_radians().sin() + start[1] * 26.57f64.to_radians().cos(),
+        );
+        let text = format!(
+            r#"
+            name = "ch4-unit"
+            duration_s = 12.0
+            [vehicle]
+            tau_max = [5.0, 0.5]
+            psi_max = 1.2
+            [leader]
+            path = {{ kind = "lissajous", amplitude = [1.0, 1.0], omega = [-1.0, 0.5], phase = [3.141592653589793, 4.71238898038469] }}
+            [[followers]]
+            id = 1
+            initial = {{ x = {x}, y = {y}, phi_deg = {}, v = 1.118 }}
+            [control]
+            law = "{law}"
+            {extra}
+            "#,
+            26.57 + start[2]
+        );
+        let s = Scenario::parse(&text, std::path::Path::new("unit.toml")).expect("parses");
+        s.validate(std::path::Path::new("unit.toml"))
+            .expect("valid");
+        s
+    }
+
+    /// Runs `law` as follower 1 of `s` for its duration; `observe(t, output, truth)` each tick.
+    pub fn run(
+        s: &Scenario,
+        law: &mut dyn Law,
+        mut observe: impl FnMut(f64, &Output, &TruthState),
+    ) {
+        let mut sim = Sim::new(s);
+        let leader = Neighbour {
+            id: LEADER,
+            weight: 1.0,
+            state: Broadcast::default(),
+            delta_mean: 1.0,
+            fresh: true,
+            offset: [0.0; 2],
+        };
+        for k in 0..s.ticks() {
+            let t = k as f64 * s.timing.control_period_s;
+            let meas = sim.measurements()[1];
+            let input = Input {
+                t,
+                dt: s.timing.control_period_s,
+                me: 1,
+                offset: [0.0; 2],
+                meas,
+                leader: Some(&leader),
+                neighbours: &[],
+            };
+            let out = law.step(&input);
+            assert!(
+                out.tau.iter().all(|x| x.is_finite()),
+                "non-finite torque at t = {t}"
+            );
+            sim.set_command(1, out.tau, true);
+            observe(t, &out, &sim.truth()[1]);
+            sim.step();
+        }
+    }
+
+    /// The diagnostic `name` of `law`.
+    pub fn diag(out: &Output, names: &[&str], name: &str) -> f64 {
+        out.diag[names
+            .iter()
+            .position(|n| *n == name)
+            .expect("a diagnostic of the law")]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testkit::{diag, run, scenario};
+    use super::*;
+    use crate::control::{build, validate};
+
+    /// Theorem 2 on the nominal model (no noise, no mismatch, clean links). From 10 cm behind,
+    /// 5 cm aside and 5° off its slot the car starts far from the surface (|s_w| ≈ 3.9 rad/s);
+    /// the reaching law brings s within 1 % of that in under a second. What keeps s from exactly 0
+    /// afterwards are the terms the law leaves to the Lipschitz bound (products of the errors and
+    /// the path's rates, largest in the tight turns while the errors are still centimetres) and
+    /// the zero-order hold: once the errors are sub-millimetre, |s| stays below 5·10⁻⁴ m/s and
+    /// 3·10⁻³ rad/s through the turns. On s = 0, ė1 = e2 = −C e1: over a second of straight path
+    /// e1 shrinks by e^(−c); the car ends on its slot.
+    #[test]
+    fn smc_reaches_s_zero_on_the_nominal_model() {
+        let s = scenario(NAME, [-0.1, 0.05, 5.0], "");
+        assert!(validate(&s).unwrap().is_empty(), "{:?}", validate(&s));
+        let mut law = FtccSmc::new(&s, 1).unwrap();
+        let c = law.gains().c;
+        let (mut s0, mut at_half, mut late, mut err_end) = (None, [0.0f64; 2], [0.0f64; 2], 0.0);
+        let mut e1_at = Vec::new();
+        run(&s, &mut law, |t, out, truth| {
+            let sv = [diag(out, DIAGNOSTICS, "s_v"), diag(out, DIAGNOSTICS, "s_w")];
+            s0.get_or_insert(sv);
+            let ms = (t * 1000.0).round() as u64;
+            if (750..1100).contains(&ms) {
+                for k in 0..2 {
+                    at_half[k] = at_half[k].max(sv[k].abs());
+                }
+            }
+            if ms >= 6000 {
+                for k in 0..2 {
+                    late[k] = late[k].max(sv[k].abs());
+                }
+            }
+            if ms == 6000 || ms == 7000 {
+                e1_at.push(diag(out, DIAGNOSTICS, "e1_v"));
+            }
+            err_end = (truth.x - out.reference[0]).hypot(truth.y - out.reference[1]);
+        });
+        let s0 = s0.unwrap();
+        println!(
+            "s(0) = {s0:?}; max |s| over [0.75, 1.1) s = {at_half:?}, after 6 s = {late:?}; e1_v at 6, 7 s = {e1_at:?}; final error {err_end:.2e} m"
+        );
+        assert!(
+            s0[0].abs() > 0.05 && s0[1].abs() > 1.0,
+            "the case starts off the surface: {s0:?}"
+        );
+        assert!(
+            at_half[1] < 0.01 * s0[1].abs() && at_half[0] < 0.05 * s0[0].abs(),
+            "{at_half:?}"
+        );
+        assert!(late[0] < 5e-4 && late[1] < 3e-3, "{late:?}");
+        assert!(
+            (e1_at[1] / e1_at[0] - (-c[0]).exp()).abs() < 0.05,
+            "{e1_at:?}, c = {c:?}"
+        );
+        assert!(err_end < 1e-3, "{err_end}");
+    }
+
+    /// The linear baseline reaches the same surface, only more slowly near it (no k₂ term).
+    #[test]
+    fn smc_baseline_has_no_switching_terms() {
+        let s = scenario(NAME, [-0.1, 0.05, 5.0], "baseline = true");
+        let mut law = FtccSmc::new(&s, 1).unwrap();
+        let mut last = 0.0;
+        run(&s, &mut law, |_, out, truth| {
+            last = (truth.x - out.reference[0]).hypot(truth.y - out.reference[1])
+        });
+        assert!(last < 1e-3, "{last}");
+    }
+
+    #[test]
+    fn gains_are_checked_by_name() {
+        let bad = scenario(NAME, [0.0; 3], "[control.gains]\nc = [0.0, 12.0]\n");
+        match validate(&bad).unwrap_err() {
+            GainsError::Invalid { key, .. } => assert_eq!(key, "c"),
+            e => panic!("{e:?}"),
+        }
+        let typo = scenario(NAME, [0.0; 3], "[control.gains]\nk_lat = 2.0\n");
+        assert!(
+            matches!(validate(&typo).unwrap_err(), GainsError::UnknownKey { key, .. } if key == "k_lat")
+        );
+        let frame = scenario(NAME, [0.0; 3], "[control.gains]\noffset_frame = \"body\"\n");
+        assert!(
+            matches!(validate(&frame).unwrap_err(), GainsError::Invalid { key, .. } if key == "offset_frame")
+        );
+        assert!(build(&scenario(NAME, [0.0; 3], ""), 2).is_err());
+        assert_eq!(
+            build(&scenario(NAME, [0.0; 3], ""), 1).unwrap().name(),
+            NAME
+        );
+        assert_eq!(diagnostic_names_len(), DIAGNOSTICS.len());
+    }
+
+    fn diagnostic_names_len() -> usize {
+        assert!(DIAGNOSTICS.len() <= plant::bus::MAX_DIAG);
+        crate::control::diagnostic_names(NAME).len()
+    }
+
+    /// The chapter 4 path on the default QCar (±0.5 rad): the tips' 1.03 rad is flagged.
+    #[test]
+    fn an_infeasible_path_is_flagged() {
+        let mut s = scenario(NAME, [0.0; 3], "");
+        s.vehicle.psi_max = 0.5;
+        let w = validate(&s).unwrap();
+        assert!(
+            w.iter()
+                .any(|w| w.contains("psi_max") && w.contains("1.03")),
+            "{w:?}"
+        );
+        s.vehicle.psi_max = 1.2;
+        s.vehicle.tau_max = [0.25, 0.1];
+        let w = validate(&s).unwrap();
+        assert!(w.iter().any(|w| w.contains("tau_max[0]")), "{w:?}");
+    }
+
+    /// The bundled scenario's gains are legal and raise no warning.
+    #[test]
+    fn bundled_ch4_fading_is_clean() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/ch4-fading.toml");
+        let s = Scenario::load(std::path::Path::new(file)).expect("loads");
+        assert_eq!(s.control.law, NAME);
+        assert_eq!(validate(&s).unwrap(), Vec::<String>::new());
+        assert_eq!(
+            Gains::from_control(&s.control).unwrap(),
+            Gains::default(),
+            "the defaults are the tuned gains"
+        );
+    }
+}
