@@ -51,10 +51,16 @@ fn bundled(name: &str) -> PathBuf {
 /// The bundled scenario `name` with a 10 ms control period, written into `dir`.
 fn at_10ms(dir: &Path, name: &str) -> PathBuf {
     let text = std::fs::read_to_string(bundled(name)).unwrap();
-    assert!(text.contains("control_period_s = 0.001"), "{name} runs at 1 ms");
+    assert!(
+        text.contains("control_period_s = 0.001"),
+        "{name} runs at 1 ms"
+    );
     let path = dir.join(format!("{name}-10ms.toml"));
-    std::fs::write(&path, text.replace("control_period_s = 0.001", "control_period_s = 0.01"))
-        .unwrap();
+    std::fs::write(
+        &path,
+        text.replace("control_period_s = 0.001", "control_period_s = 0.01"),
+    )
+    .unwrap();
     path
 }
 
@@ -97,19 +103,39 @@ fn partial_fault_holds(log: &Log, detect_s: f64) -> (f64, f64) {
     let t0 = onset(log, "1");
     let detected = times(log, "detected", "1");
     assert!(!detected.is_empty(), "the fault is never detected");
-    assert!(detected[0] >= t0, "alarm before the fault at {} s", detected[0]);
+    assert!(
+        detected[0] >= t0,
+        "alarm before the fault at {} s",
+        detected[0]
+    );
     let delay = detected[0] - t0;
-    assert!(delay <= detect_s, "detected {delay:.3} s after onset (bar {detect_s} s)");
-    assert!(times(log, "detected", "2").is_empty(), "false alarm on the healthy car");
-    assert!(excluded(log).is_empty(), "nobody is excluded: {:?}", excluded(log));
+    assert!(
+        delay <= detect_s,
+        "detected {delay:.3} s after onset (bar {detect_s} s)"
+    );
+    assert!(
+        times(log, "detected", "2").is_empty(),
+        "false alarm on the healthy car"
+    );
+    assert!(
+        excluded(log).is_empty(),
+        "nobody is excluded: {:?}",
+        excluded(log)
+    );
     let classified: Vec<_> = log.events_about("classified", "1").collect();
     assert!(
         classified.iter().all(|e| e.message.starts_with("partial")),
         "{classified:?}"
     );
     let rms20 = worst_rms(log, &["1", "2"], 20.0);
-    assert!(rms20 <= 0.02, "worst follower {:.1} mm RMS from 20 s", rms20 * 1e3);
-    let sep = log.min_separation(f64::NEG_INFINITY, f64::INFINITY).unwrap();
+    assert!(
+        rms20 <= 0.02,
+        "worst follower {:.1} mm RMS from 20 s",
+        rms20 * 1e3
+    );
+    let sep = log
+        .min_separation(f64::NEG_INFINITY, f64::INFINITY)
+        .unwrap();
     assert!(sep >= 0.3, "cars {sep:.3} m apart");
     (delay, worst_rms(log, &["1", "2"], 15.0))
 }
@@ -138,7 +164,10 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
         rms15 / base15,
         worst_rms(&log, &["1", "2"], 20.0) * 1e3
     );
-    assert!(rms15 <= 0.5 * base15, "DFTFC {rms15} m vs baseline {base15} m over [15 s, end]");
+    assert!(
+        rms15 <= 0.5 * base15,
+        "DFTFC {rms15} m vs baseline {base15} m over [15 s, end]"
+    );
     // The baseline has no diagnosis at all.
     assert!(base.events_of("detected").next().is_none());
     assert!(excluded(&base).is_empty());
@@ -151,11 +180,22 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
     assert!(t0 < classified[0] && classified[0] <= accommodated[0]);
     let health = &log.diagnostics["1"];
     let h_end = health.last().unwrap().data.health;
-    assert!(h_end > 0.4 && h_end < 0.8, "vehicle 1 broadcasts health {h_end}");
+    assert!(
+        h_end > 0.4 && h_end < 0.8,
+        "vehicle 1 broadcasts health {h_end}"
+    );
     let est = health.last().unwrap().data.fault_estimate[0];
-    assert!((-0.14..=-0.08).contains(&est), "fault estimate {est} N·m for −0.1");
+    assert!(
+        (-0.14..=-0.08).contains(&est),
+        "fault estimate {est} N·m for −0.1"
+    );
     // The healthy cars slow to match (Fig. 3.5): the formation's time scale drops below 1.
-    let kappa = log.diagnostics["2"].last().unwrap().data.get("speed_factor").unwrap();
+    let kappa = log.diagnostics["2"]
+        .last()
+        .unwrap()
+        .data
+        .get("speed_factor")
+        .unwrap();
     assert!(kappa < 0.95, "vehicle 2's speed factor {kappa}");
 
     // The report's fault entry comes from these events.
@@ -164,7 +204,13 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
     assert_eq!(f["vehicle"], "1");
     assert!((f["detected_at_s"].as_f64().unwrap() - (t0 + delay)).abs() < 1e-9);
     assert!((f["recovered_at_s"].as_f64().unwrap() - accommodated[0]).abs() < 1e-9);
-    assert!(r["vehicles"].as_array().unwrap().iter().all(|v| v["excluded"] == false));
+    assert!(
+        r["vehicles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|v| v["excluded"] == false)
+    );
 }
 
 /// ch3-severe-fault, 1 ms: vehicle 2 excluded within 2 s of onset, at rest at the end
@@ -172,7 +218,12 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
 #[test]
 fn ch3_severe_fault_excludes_the_faulty_car() {
     let dir = TempDir::new("ch3-severe");
-    let log = finish(spawn(&dir.0, &bundled("ch3-severe-fault"), "severe.mcap", &[]));
+    let log = finish(spawn(
+        &dir.0,
+        &bundled("ch3-severe-fault"),
+        "severe.mcap",
+        &[],
+    ));
     let t0 = onset(&log, "2");
     let ex = times(&log, "excluded", "2");
     assert_eq!(excluded(&log), vec!["2".to_string()]);
@@ -180,12 +231,21 @@ fn ch3_severe_fault_excludes_the_faulty_car() {
     let after = ex[0] - t0;
     assert!(after <= 2.0, "vehicle 2 excluded {after:.3} s after onset");
     let classified: Vec<_> = log.events_about("classified", "2").collect();
-    assert!(classified.last().unwrap().message.starts_with("severe"), "{classified:?}");
+    assert!(
+        classified.last().unwrap().message.starts_with("severe"),
+        "{classified:?}"
+    );
     let last = log.states["2"].last().unwrap();
-    assert!(last.data.v.abs() <= 0.05, "vehicle 2 still at {} m/s", last.data.v);
+    assert!(
+        last.data.v.abs() <= 0.05,
+        "vehicle 2 still at {} m/s",
+        last.data.v
+    );
     assert!(!last.data.alive, "vehicle 2's motors are off");
     let rms1 = worst_rms(&log, &["1"], 25.0);
-    let sep = log.min_separation(f64::NEG_INFINITY, f64::INFINITY).unwrap();
+    let sep = log
+        .min_separation(f64::NEG_INFINITY, f64::INFINITY)
+        .unwrap();
     println!(
         "ch3-severe-fault: excluded {after:.3} s after onset; vehicle 1 {:.2} mm RMS from 25 s; \
          vehicle 2 at {:.4} m/s at the end; min separation {sep:.3} m",
@@ -198,10 +258,19 @@ fn ch3_severe_fault_excludes_the_faulty_car() {
     assert_eq!(log.assignments.len(), 1);
     assert_eq!(log.assignments[0].data.vehicles, vec!["1".to_string()]);
     let r = report(&dir.0, &dir.path("severe.mcap"));
-    let v2 = r["vehicles"].as_array().unwrap().iter().find(|v| v["id"] == "2").unwrap().clone();
+    let v2 = r["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["id"] == "2")
+        .unwrap()
+        .clone();
     assert_eq!(v2["excluded"], true);
     assert!((v2["excluded_at_s"].as_f64().unwrap() - ex[0]).abs() < 1e-9);
-    assert!(r["faults"][0]["recovered_at_s"].is_null(), "an excluded car does not recover");
+    assert!(
+        r["faults"][0]["recovered_at_s"].is_null(),
+        "an excluded car does not recover"
+    );
 }
 
 /// Every permutation of 0..n.
@@ -227,8 +296,17 @@ fn permutations(n: usize) -> Vec<Vec<usize>> {
 #[test]
 fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
     let dir = TempDir::new("ch3-reassign");
-    let log = finish(spawn(&dir.0, &bundled("ch3-reassignment"), "reassign.mcap", &[]));
-    assert_eq!(excluded(&log), vec!["3".to_string()], "exactly one car excluded");
+    let log = finish(spawn(
+        &dir.0,
+        &bundled("ch3-reassignment"),
+        "reassign.mcap",
+        &[],
+    ));
+    assert_eq!(
+        excluded(&log),
+        vec!["3".to_string()],
+        "exactly one car excluded"
+    );
     let t_ex = times(&log, "excluded", "3")[0];
     assert!(!log.assignments.is_empty(), "no re-assignment logged");
     let cost = |a: &recorder::topics::AssignmentMsg, sigma: &[usize]| -> f64 {
@@ -241,18 +319,33 @@ fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
     for row in &log.assignments {
         let a = &row.data;
         let n = a.vehicles.len();
-        assert_eq!((a.positions.len(), a.slots.len(), a.assigned_slot.len()), (n, n, n));
+        assert_eq!(
+            (a.positions.len(), a.slots.len(), a.assigned_slot.len()),
+            (n, n, n)
+        );
         let sigma: Vec<usize> = a.assigned_slot.iter().map(|&j| j as usize).collect();
         let mine = cost(a, &sigma);
-        assert!((mine - a.cost).abs() < 1e-9, "logged cost {} vs {mine}", a.cost);
+        assert!(
+            (mine - a.cost).abs() < 1e-9,
+            "logged cost {} vs {mine}",
+            a.cost
+        );
         let best = permutations(n)
             .iter()
             .map(|p| cost(a, p))
             .fold(f64::INFINITY, f64::min);
-        assert!(mine <= best + 1e-8, "solver {}: cost {mine} > optimum {best}", a.solver);
+        assert!(
+            mine <= best + 1e-8,
+            "solver {}: cost {mine} > optimum {best}",
+            a.solver
+        );
     }
     // One re-assignment, solved by each healthy car, identical everywhere.
-    let mut solvers: Vec<&str> = log.assignments.iter().map(|r| r.data.solver.as_str()).collect();
+    let mut solvers: Vec<&str> = log
+        .assignments
+        .iter()
+        .map(|r| r.data.solver.as_str())
+        .collect();
     solvers.sort_unstable();
     assert_eq!(solvers, ["1", "2", "4"]);
     let first = &log.assignments[0].data;
@@ -261,7 +354,13 @@ fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
         let a = &r.data;
         assert_eq!(
             (&a.vehicles, &a.positions, &a.slots, &a.assigned_slot, a.t),
-            (&first.vehicles, &first.positions, &first.slots, &first.assigned_slot, first.t)
+            (
+                &first.vehicles,
+                &first.positions,
+                &first.slots,
+                &first.assigned_slot,
+                first.t
+            )
         );
     }
     assert_eq!(times(&log, "reassigned", "1").len(), 1);
@@ -271,7 +370,9 @@ fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
         assert_eq!(slot as u32, first.assigned_slot[i], "vehicle {v}");
     }
     let rms = worst_rms(&log, &["1", "2", "4"], t_ex + 15.0);
-    let sep = log.min_separation(f64::NEG_INFINITY, f64::INFINITY).unwrap();
+    let sep = log
+        .min_separation(f64::NEG_INFINITY, f64::INFINITY)
+        .unwrap();
     println!(
         "ch3-reassignment: vehicle 3 excluded at {t_ex:.3} s; assignment {:?} → slots {:?}, \
          cost {:.4} m²; worst RMS from {:.1} s {:.2} mm; min separation {sep:.3} m",
@@ -306,14 +407,22 @@ fn ch3_at_a_10_ms_control_period() {
     let t0 = onset(&severe, "2");
     let ex = times(&severe, "excluded", "2");
     assert_eq!(excluded(&severe), ["2"]);
-    assert!(ex[0] - t0 <= 3.0, "excluded {:.3} s after onset", ex[0] - t0);
+    assert!(
+        ex[0] - t0 <= 3.0,
+        "excluded {:.3} s after onset",
+        ex[0] - t0
+    );
     assert!(severe.states["2"].last().unwrap().data.v.abs() <= 0.05);
     assert!(worst_rms(&severe, &["1"], 25.0) <= 0.02);
     assert_eq!(excluded(&reassign), ["3"]);
     let t_ex = times(&reassign, "excluded", "3")[0];
     assert!(worst_rms(&reassign, &["1", "2", "4"], t_ex + 15.0) <= 0.02);
     for log in [&severe, &reassign] {
-        assert!(log.min_separation(f64::NEG_INFINITY, f64::INFINITY).unwrap() >= 0.3);
+        assert!(
+            log.min_separation(f64::NEG_INFINITY, f64::INFINITY)
+                .unwrap()
+                >= 0.3
+        );
     }
     println!(
         "10 ms: partial detected {delay:.3} s after onset, worst RMS over [15 s, end] {:.2} mm; \
@@ -333,11 +442,22 @@ fn ch3_reassignment_log_is_deterministic() {
     let a = spawn(&dir.0, &scenario, "a.mcap", &["--duration", "22"]);
     let b = spawn(&dir.0, &scenario, "b.mcap", &["--duration", "22"]);
     let (la, lb) = (finish(a), finish(b));
-    assert_eq!(la.assignments.len(), 3, "the re-assignment happens within 22 s");
+    assert_eq!(
+        la.assignments.len(),
+        3,
+        "the re-assignment happens within 22 s"
+    );
     assert_eq!(la.assignments, lb.assignments);
     let (ma, mb) = (messages(&dir.path("a.mcap")), messages(&dir.path("b.mcap")));
     assert_eq!(ma.len(), mb.len());
     for (i, (x, y)) in ma.iter().zip(&mb).enumerate() {
-        assert!(x == y, "message {i} differs: {} @{} vs {} @{}", x.0, x.1, y.0, y.1);
+        assert!(
+            x == y,
+            "message {i} differs: {} @{} vs {} @{}",
+            x.0,
+            x.1,
+            y.0,
+            y.1
+        );
     }
 }

@@ -127,6 +127,7 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             bus.alive()?;
         }
     }
+    bus.linger_for_recorder(&ports, Duration::from_secs(30));
     Ok(channel.outcome)
 }
 

@@ -254,5 +254,6 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         )),
         &mut seq,
     )?;
+    bus.linger_for_recorder(&ports, Duration::from_secs(30));
     Ok(Outcome { ticks, missed })
 }

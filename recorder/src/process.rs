@@ -43,7 +43,7 @@ pub const FORCE_LAG_TICKS: u64 = 64;
 /// With the plant gone, end after this long without any new sample.
 pub const PLANT_GONE_QUIET: Duration = Duration::from_millis(500);
 /// After the last tick, wait at most this long for the plant to leave (its last events).
-pub const END_GRACE: Duration = Duration::from_secs(1);
+pub const END_GRACE: Duration = Duration::from_secs(3);
 /// Buckets written between two drains at most, so that queues never fill while writing.
 const BUCKETS_PER_PASS: usize = 64;
 /// How far ahead of the next tick to write the recorder reads (see [`record`]). IMPORTANT: it
@@ -203,6 +203,12 @@ impl Collector {
         // reading while another agent's sample of the next tick still waits in its queue.
         let slowest = self.newest_agent.iter().map(|n| n.unwrap_or(0)).min();
         (ok(self.newest_truth), ok(slowest), ok(self.newest_link))
+    }
+
+    /// Whether the plant's `end` event has been read.
+    pub fn saw_end(&self) -> bool {
+        // Its tick is the run's length, past every bucket: it stays held until the very end.
+        self.events.values().any(|e| e.role == Role::Plant as u32 && e.kind == EventKind::End as u32)
     }
 
     /// The next tick to write.
@@ -524,9 +530,11 @@ fn record(
             return Ok(End::Terminated);
         }
     }
-    // Every tick is written; give the plant a moment to leave, so that its last events are in.
+    // Every tick is written; wait for the plant's `end` event, its last word (the producers stay
+    // connected until the recorder has left, since iceoryx2 may drop what a departed publisher
+    // left unread).
     let since = Instant::now();
-    while !plant_gone() && since.elapsed() < END_GRACE {
+    while !plant_gone() && !c.saw_end() && since.elapsed() < END_GRACE {
         subs.drain(c, true)?;
         if bus.node.wait(IDLE_WAIT).is_err() {
             break;

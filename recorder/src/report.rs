@@ -39,7 +39,9 @@ use plant::scenario::{FaultKind, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
-use crate::topics::{AssignmentMsg, DiagnosticsMsg, EventMsg, LinkMsg, ReferenceMsg, StateMsg, Topic};
+use crate::topics::{
+    AssignmentMsg, DiagnosticsMsg, EventMsg, LinkMsg, ReferenceMsg, StateMsg, Topic,
+};
 use crate::writer::{End, Losses, META_RECORDING, META_RUN, META_SCENARIO, simulated};
 
 /// A recovered error stays below this, m.

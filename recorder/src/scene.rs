@@ -62,47 +62,11 @@ pub fn health_color(health: f64, motors_on: bool) -> Color {
     }
 }
 
-/// Where the leader's path is at time t (the closed forms of [`Path2`]'s documentation).
+/// Where the leader's path is at time t (one evaluator for the whole product:
+/// [`agents::reference::evaluate`]).
 pub fn path_point(path: &Path2, t: f64) -> [f64; 2] {
-    match *path {
-        Path2::Circle {
-            speed,
-            omega,
-            start,
-            heading0,
-        } => {
-            if omega.abs() < 1e-12 {
-                [
-                    start[0] + speed * t * heading0.cos(),
-                    start[1] + speed * t * heading0.sin(),
-                ]
-            } else {
-                let r = speed / omega;
-                let a = omega * t + heading0;
-                [
-                    start[0] + r * (a.sin() - heading0.sin()),
-                    start[1] - r * (a.cos() - heading0.cos()),
-                ]
-            }
-        }
-        Path2::Lissajous {
-            amplitude,
-            omega,
-            phase,
-            center,
-        } => [
-            center[0] + amplitude[0] * (omega[0] * t + phase[0]).sin(),
-            center[1] + amplitude[1] * (omega[1] * t + phase[1]).cos(),
-        ],
-        Path2::Line {
-            start,
-            heading,
-            speed,
-        } => [
-            start[0] + speed * t * heading.cos(),
-            start[1] + speed * t * heading.sin(),
-        ],
-    }
+    let p = agents::reference::evaluate(path, t).pos;
+    [p.x, p.y]
 }
 
 fn r4(x: f64) -> f64 {

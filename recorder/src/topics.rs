@@ -417,7 +417,10 @@ impl From<&plant::bus::Assignment> for AssignmentMsg {
             t: a.t,
             tick: a.tick,
             solver: plant::bus::vehicle_name(a.solver),
-            vehicles: a.vehicles[..n].iter().map(|&v| plant::bus::vehicle_name(v)).collect(),
+            vehicles: a.vehicles[..n]
+                .iter()
+                .map(|&v| plant::bus::vehicle_name(v))
+                .collect(),
             positions: a.positions[..n].to_vec(),
             offsets: a.offsets[..n].to_vec(),
             slots: a.slots[..n].to_vec(),
@@ -645,7 +648,9 @@ pub fn assignment_schema() -> String {
         ),
         (
             "positions",
-            points("p_i: each listed car's (x, y) as broadcast one control period before t, m, world frame"),
+            points(
+                "p_i: each listed car's (x, y) as broadcast one control period before t, m, world frame",
+            ),
         ),
         (
             "offsets",
@@ -660,7 +665,10 @@ pub fn assignment_schema() -> String {
             json!({"type": "array", "items": {"type": "integer", "minimum": 0},
                    "description": "index into slots of each listed car"}),
         ),
-        ("cost", num("Σ ‖p_i − p_σ(i)^v‖² at the optimum (eq. 3.50), m²")),
+        (
+            "cost",
+            num("Σ ‖p_i − p_σ(i)^v‖² at the optimum (eq. 3.50), m²"),
+        ),
     ];
     let req: Vec<&str> = fields.iter().map(|f| f.0).collect();
     object(

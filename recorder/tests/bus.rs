@@ -147,6 +147,12 @@ fn fake_fleet(prefix: &str, s: &Scenario, upto: u64) {
         );
         events.send_copy(e).unwrap();
     }
+    if upto == s.ticks() {
+        // As the real plant does: its last word, then stay until the recorder has read it all.
+        let end = Event::new(upto, upto as f64 * 0.01, Role::Plant, EventKind::End, Level::Info, "end");
+        events.send_copy(end).unwrap();
+        bus.linger_for_recorder(&ports, Duration::from_secs(10));
+    }
 }
 
 fn record(name: &str, upto: u64) -> (recorder::Summary, Log, Duration) {
@@ -178,7 +184,7 @@ fn records_a_whole_run_in_tick_order() {
     assert_eq!(log.counts["/agents/L/diagnostics"], 20);
     assert_eq!(log.counts["/channel/links/2_1"], 20);
     assert_eq!(log.counts["/scene"], 4, "20 Hz at 10 ms: every 5th tick");
-    assert_eq!(log.counts["/events"], 21);
+    assert_eq!(log.counts["/events"], 22);
     // Events sorted: each tick's plant event, and the agent's detection at tick 5 after the
     // plant's (role plant < agent).
     let ticks: Vec<u64> = log.events.iter().map(|e| e.data.tick).collect();

@@ -248,7 +248,10 @@ fn write_direct(s: &Scenario) -> Vec<u8> {
         for e in evs.iter().filter(|e| e.tick == d.tick) {
             w.write_event(e).unwrap();
         }
-        let mut asg: Vec<Assignment> = assignments().into_iter().filter(|a| a.tick == d.tick).collect();
+        let mut asg: Vec<Assignment> = assignments()
+            .into_iter()
+            .filter(|a| a.tick == d.tick)
+            .collect();
         asg.sort_by_key(|a| a.solver);
         for a in &asg {
             w.write_assignment(a).unwrap();
@@ -389,11 +392,18 @@ fn report_from_synthetic_log() {
     assert_eq!(log.counts, want);
 
     // Both solvers' copies of the re-assignment, in solver order whatever the arrival order.
-    let solvers: Vec<&str> = log.assignments.iter().map(|a| a.data.solver.as_str()).collect();
+    let solvers: Vec<&str> = log
+        .assignments
+        .iter()
+        .map(|a| a.data.solver.as_str())
+        .collect();
     assert_eq!(solvers, ["1", "2"]);
     let a = &log.assignments[0];
     assert_eq!(a.log_time_ns, 40_000_000);
-    assert_eq!((a.data.vehicles.clone(), a.data.assigned_slot.clone()), (vec!["1".to_string(), "2".into()], vec![0, 1]));
+    assert_eq!(
+        (a.data.vehicles.clone(), a.data.assigned_slot.clone()),
+        (vec!["1".to_string(), "2".into()], vec![0, 1])
+    );
     assert_eq!(a.data.slots[1], [0.0, -0.5]);
 
     // RMS over [settle = 0.02 s, end]: ticks 2, 3, 4.

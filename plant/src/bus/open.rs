@@ -227,6 +227,14 @@ impl Bus {
         dead
     }
 
+    /// After its last tick a producer waits (at most `timeout`) until the recorder has left the
+    /// run: iceoryx2 may drop what a departed publisher left unread, and the log must have it all.
+    pub fn linger_for_recorder(&self, ports: &Ports, timeout: Duration) {
+        let _ = self.wait_until(timeout, "the recorder to finish", || {
+            ports.truth.dynamic_config().number_of_subscribers() == 0
+        });
+    }
+
     /// Ok unless SIGINT/SIGTERM arrived (checks without sleeping).
     pub fn alive(&self) -> Result<(), BusError> {
         self.node.wait(Duration::ZERO).map_err(|_| BusError::Terminated)
