@@ -11,6 +11,8 @@ pub const SCENARIOS: &[(&str, &str)] = &[
     ("ch3-reassignment", include_str!("../scenarios/ch3-reassignment.toml")),
     ("ch4-fading", include_str!("../scenarios/ch4-fading.toml")),
     ("ch4-fading-faults", include_str!("../scenarios/ch4-fading-faults.toml")),
+    ("ch5-fading-disturbance", include_str!("../scenarios/ch5-fading-disturbance.toml")),
+    ("ch5-figure8", include_str!("../scenarios/ch5-figure8.toml")),
 ];
 
 /// The default scenario of `fleet run`.

@@ -14,3 +14,5 @@ mod physics;
 mod ch3;
 // Chapter 4 (FTCC): both scenarios as real fleets, their done-when numbers from the logs.
 mod ch4;
+// Chapter 5 (AFTCC): both scenarios as real fleets, the baseline, the fading; σ over ten lengths.
+mod ch5;

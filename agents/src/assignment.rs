@@ -120,7 +120,8 @@ pub fn solve(positions: &[[f64; 2]], slots: &[[f64; 2]]) -> Result<(Vec<usize>, 
     if n == 0 {
         return Ok((Vec::new(), 0.0));
     }
-    let far = |p: &[f64; 2]| !(p[0].is_finite() && p[1].is_finite()) || p[0].abs().max(p[1].abs()) > 1e3;
+    let far =
+        |p: &[f64; 2]| !(p[0].is_finite() && p[1].is_finite()) || p[0].abs().max(p[1].abs()) > 1e3;
     if positions.iter().chain(slots).any(far) {
         return Err(AssignError::NotFinite);
     }
@@ -189,7 +190,10 @@ mod tests {
                     .iter()
                     .map(|p| total_cost(&positions, &slots, p))
                     .fold(f64::INFINITY, f64::min);
-                assert!(c <= best + n as f64 * COST_QUANTUM, "n = {n}: {c} vs brute force {best}");
+                assert!(
+                    c <= best + n as f64 * COST_QUANTUM,
+                    "n = {n}: {c} vs brute force {best}"
+                );
                 assert_relative_eq!(c, total_cost(&positions, &slots, &sigma));
             }
         }
@@ -216,7 +220,10 @@ mod tests {
         }
         // Ties among optima: of all optimal σ the smallest in lexicographic order.
         let perms = permutations(4);
-        let costs: Vec<f64> = perms.iter().map(|p| total_cost(&positions, &slots, p)).collect();
+        let costs: Vec<f64> = perms
+            .iter()
+            .map(|p| total_cost(&positions, &slots, p))
+            .collect();
         let best = costs.iter().cloned().fold(f64::INFINITY, f64::min);
         let lex_min = perms
             .iter()
@@ -238,7 +245,11 @@ mod tests {
         let keep = [[0.0, 0.5]];
         assert_eq!(pattern(&pats, 1, &keep), keep.to_vec());
         // Eq. 3.49 at heading π/2: (l_x, l_y) → (−l_y, l_x) about the centre.
-        let placed = place(Point2::new(1.0, 2.0), std::f64::consts::FRAC_PI_2, &pats[0].slots);
+        let placed = place(
+            Point2::new(1.0, 2.0),
+            std::f64::consts::FRAC_PI_2,
+            &pats[0].slots,
+        );
         assert_relative_eq!(placed[0][0], 1.0 - 0.2, epsilon = 1e-12);
         assert_relative_eq!(placed[0][1], 2.0 + 0.5, epsilon = 1e-12);
     }

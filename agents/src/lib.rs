@@ -15,10 +15,16 @@
 //!   - [`control::formation`] (`formation`): chapter 3, Stage 1 — consensus around the virtual
 //!     vehicle with collision avoidance (eq. 3.6–3.12) over a computed-torque velocity loop on the
 //!     reduced dynamics (eq. 3.5); the nominal law with fault tolerance off;
+//!   - [`control::dftfc`] (`dftfc`): chapter 3, Stages 1 + 2 — the HOSM observer's fault
+//!     estimate and residual, super-twisting accommodation, severity, exclusion and re-assignment
+//!     (eq. 3.13–3.50, Algorithm 3.1), over `formation` as Stage 1;
 //!   - [`control::leader`]: the virtual vehicle / virtual leader (id 0) of chapters 3–5.
 //!
 //!   Chapter 3's DFTFC (HOSM observer and super-twisting, eq. 3.17–3.33), chapter 4's FTCC
 //!   (eq. 4.15–4.33) and chapter 5's AFTCC (eq. 5.13–5.18) join them as `control/<law>.rs`.
+//! - [`observer`]: chapter 3's HOSM observer ([`observer::hosm`]).
+//! - [`assignment`]: the formation pattern for a team size and the optimal, deterministic
+//!   re-assignment of eq. 3.49–3.50.
 //! - [`error`]: [`GainsError`], why a law cannot be built.
 //! - `process`: the loop around one law — bus ports, waiting for the tick, bookkeeping of what
 //!   was heard — and the only module that touches iceoryx2.

@@ -60,6 +60,8 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains { vehicle: name.clone(), source })?;
 
     let ticks = s.ticks();
+    let link_wait = Duration::from_secs_f64(s.timing.deadline_ms / 1000.0);
+    let mut newest_links: Option<u64> = None;
     let mut k = 0u64;
     let mut last_tick = Instant::now();
     while k < ticks {
@@ -90,8 +92,22 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         k = tick;
 
         // Links of tick k − 1 (and anything older still unread).
-        while let Some(sample) = links.receive().map_err(|e| ice_err(&name, "receive", e))? {
-            agent.hear(sample.user_header().tick, sample.payload());
+        // IMPORTANT: they may still be on their way here. The channel's publisher, held up by the
+        // recorder's back-pressure, delivers to one subscriber after another, and the plant, which
+        // it may have served first, has already moved on to tick k. Without them this tick would
+        // use older neighbour data than the same seed used last time; so wait for them, polling
+        // (this only happens under back-pressure), at most one deadline.
+        let since = Instant::now();
+        loop {
+            while let Some(sample) = links.receive().map_err(|e| ice_err(&name, "receive", e))? {
+                let tick = sample.user_header().tick;
+                newest_links = Some(newest_links.map_or(tick, |n: u64| n.max(tick)));
+                agent.hear(tick, sample.payload());
+            }
+            if k == 0 || newest_links.is_some_and(|n| n + 1 >= k) || since.elapsed() >= link_wait {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(20));
         }
         let (out, events, assignment) = agent.step(k, m);
         for ev in events {
@@ -108,6 +124,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         channel_inbox.notify().map_err(|e| ice_err(&name, "notify", e))?;
         k += 1;
     }
+    bus.linger_for_recorder(&ports, Duration::from_secs(30));
     Ok(ticks)
 }
 

@@ -2,6 +2,7 @@
 
 mod bench;
 mod check;
+mod compare;
 mod report;
 mod roles;
 mod run;
@@ -38,6 +39,9 @@ enum Command {
     /// Chapter 4's fading sweep as markdown (docs/ftcc-sweep.md).
     #[command(hide = true, name = "sweep-ch4")]
     SweepCh4(sweep::Args),
+    /// Chapter 5's comparison table and adaptation study as markdown (docs/aftcc.md).
+    #[command(hide = true, name = "compare-ch5")]
+    CompareCh5(compare::Args),
     /// Role: the plant process of a run.
     #[command(hide = true)]
     Plant(roles::PlantArgs),
@@ -97,6 +101,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Check(a) => check::execute(a),
         Command::Bench(a) => bench::execute(a),
         Command::SweepCh4(a) => sweep::execute(a),
+        Command::CompareCh5(a) => compare::execute(a),
         Command::Plant(a) => roles::plant(a),
         Command::Channel(a) => roles::channel(a),
         Command::Recorder(a) => roles::recorder(a),

@@ -267,7 +267,10 @@ impl Gains {
         {
             return Err(bad(
                 "threshold",
-                format!("must lie below severe_fraction = {}, got {t}", self.severe_fraction),
+                format!(
+                    "must lie below severe_fraction = {}, got {t}",
+                    self.severe_fraction
+                ),
             ));
         }
         for (k, v) in [
@@ -332,9 +335,11 @@ impl Gains {
             ));
         }
         let alpha_noise = self.alpha[0] * scenario.noise.speed_mps.sqrt() * model.m();
-        if alpha_noise > model.tau_max[0] && tc > 0.002 {
+        if alpha_noise > model.tau_max[0] {
             w.push(format!(
-                "alpha[0]: at T_c = {tc} s, α √σ_v m = {alpha_noise:.2} N·m exceeds the drive's capacity"
+                "alpha[0] = {}: α √σ_v m = {alpha_noise:.2} N·m for the speed noise alone, more than the drive's {} N·m: \
+                 the drive command will sit at its limits most of the time (the plant averages it)",
+                self.alpha[0], model.tau_max[0]
             ));
         }
         let n = scenario.n_followers();
@@ -402,7 +407,8 @@ pub fn fault_rate_bounds(scenario: &Scenario) -> [f64; 2] {
     let mut out = [0.0_f64; 2];
     for f in &scenario.faults {
         let s = &f.signal;
-        let rate = s.exp_amplitude.abs() * s.exp_rate.abs() + s.sin_amplitude.abs() * s.sin_omega.abs();
+        let rate =
+            s.exp_amplitude.abs() * s.exp_rate.abs() + s.sin_amplitude.abs() * s.sin_omega.abs();
         let j = f.channel.index();
         let torque_rate = match f.kind {
             FaultKind::Additive => rate,
@@ -441,7 +447,14 @@ impl Conditions {
             (f64::INFINITY, 0.0)
         } else {
             let k = alpha / root - 2.0;
-            (k, if k > 0.0 { (k * k + 1.0) * l / (2.0 * k) } else { f64::INFINITY })
+            (
+                k,
+                if k > 0.0 {
+                    (k * k + 1.0) * l / (2.0 * k)
+                } else {
+                    f64::INFINITY
+                },
+            )
         };
         // 3.44 over x = b̄(α − 2b̄) ∈ (0, α²/8]: ½x + γ̇²/(2x) is smallest at x = |γ̇| when it is
         // reachable, else at x = α²/8.
@@ -500,7 +513,8 @@ impl SuperTwisting {
     /// period `dt` (ν of this step already includes this period's increment).
     pub fn step(&mut self, e: Vector2<f64>, omega_dot_d: Vector2<f64>, dt: f64) -> Vector2<f64> {
         for j in 0..2 {
-            self.nu[j] = (self.nu[j] + dt * self.beta[j] * sign(e[j])).clamp(-self.limit[j], self.limit[j]);
+            self.nu[j] =
+                (self.nu[j] + dt * self.beta[j] * sign(e[j])).clamp(-self.limit[j], self.limit[j]);
         }
         Vector2::from_fn(|j, _| {
             omega_dot_d[j] - self.alpha[j] * sig_sqrt(e[j]) - self.k_lin[j] * e[j] - self.nu[j]
@@ -648,8 +662,11 @@ impl Dftfc {
                 gains.integral_limit * scenario.vehicle.tau_max[1] / scenario.vehicle.i_w,
             ],
         );
-        let offsets: BTreeMap<VehicleId, [f64; 2]> =
-            scenario.followers.iter().map(|f| (f.id, f.offset)).collect();
+        let offsets: BTreeMap<VehicleId, [f64; 2]> = scenario
+            .followers
+            .iter()
+            .map(|f| (f.id, f.offset))
+            .collect();
         let mut law = Self {
             me,
             threshold: gains.threshold_at(tc),
@@ -794,8 +811,10 @@ impl Dftfc {
         {
             h_min = h_min.min(h);
         }
-        let target = (1.0 - self.gains.slowdown * (1.0 - h_min)).clamp(self.gains.min_speed_factor, 1.0);
-        let step = (target - self.kappa).clamp(-self.gains.slow_rate * dt, self.gains.slow_rate * dt);
+        let target =
+            (1.0 - self.gains.slowdown * (1.0 - h_min)).clamp(self.gains.min_speed_factor, 1.0);
+        let step =
+            (target - self.kappa).clamp(-self.gains.slow_rate * dt, self.gains.slow_rate * dt);
         self.kappa += step;
         self.kappa_rate = step / dt;
     }
@@ -1060,7 +1079,10 @@ impl Law for Dftfc {
             stage1_diag(&out1, "w_d"),
             stage1_diag(&out1, "vdot_d"),
         );
-        let err = (stage1_diag(&out1, "err_along"), stage1_diag(&out1, "err_cross"));
+        let err = (
+            stage1_diag(&out1, "err_along"),
+            stage1_diag(&out1, "err_cross"),
+        );
 
         // 5. The observer.
         let est = self.observer.update(Vector2::new(m.v, m.w), m.psi);
@@ -1084,28 +1106,39 @@ impl Law for Dftfc {
         );
         if let Diagnosis::Partial { .. } = self.diagnosis
             && !self.accommodated
-            && self.in_band_since.is_some_and(|s| t - s >= self.gains.hold_s - 1e-9)
+            && self
+                .in_band_since
+                .is_some_and(|s| t - s >= self.gains.hold_s - 1e-9)
         {
             self.accommodated = true;
+            let tm = self.model.tau_max;
+            let worst = usize::from(self.fault.y.abs() / tm[1] > self.fault.x.abs() / tm[0]);
             events.push(LawEvent {
                 kind: EventKind::Accommodated,
                 level: Level::Info,
-                channel: Some(usize::from(self.fault.y.abs() / self.model.tau_max[1] > self.fault.x.abs() / self.model.tau_max[0])),
-                value: self.fault.x,
+                channel: Some(worst),
+                value: self.fault[worst],
                 message: format!(
-                    "fault compensated (Γ = {:.3} N·m on the drive): on the slot within {} m for {} s",
-                    self.fault.x, self.gains.hold_band_m, self.gains.hold_s
+                    "fault compensated (Γ = {:.3} N·m on the {}): on the slot within {} m for {} s",
+                    self.fault[worst],
+                    ["drive", "steering"][worst],
+                    self.gains.hold_band_m,
+                    self.gains.hold_s
                 ),
             });
         }
-        let gamma = if residual { self.fault } else { Vector2::zeros() };
+        let gamma = if residual {
+            self.fault
+        } else {
+            Vector2::zeros()
+        };
         self.health = match self.diagnosis {
             Diagnosis::Partial { .. } => {
                 let tm = self.model.tau_max;
                 let h = 1.0 - (self.fault.x.abs() / tm[0]).max(self.fault.y.abs() / tm[1]);
-                // Broadcast in steps of `health_step`, moved only when the estimate has left the
-                // current step by half a step more: the team's time scale must not follow the
-                // estimate's noise.
+                // Broadcast in steps of `health_step`, moved only when the estimate has moved
+                // more than a step from it: the team's time scale must not follow the estimate's
+                // noise.
                 let q = self.gains.health_step;
                 let stepped = ((h / q).round() * q).clamp(q, 1.0 - q);
                 if self.health >= 1.0 || (h - self.health).abs() > q {
@@ -1137,7 +1170,8 @@ impl Law for Dftfc {
             (raw[0].clamp(-tm[0], tm[0]) - gamma.x).clamp(-tm[0], tm[0]),
             (raw[1].clamp(-tm[1], tm[1]) - gamma.y).clamp(-tm[1], tm[1]),
         ];
-        let saturated = f64::from(u8::from(raw[0].abs() > tm[0]) + 2 * u8::from(raw[1].abs() > tm[1]));
+        let saturated =
+            f64::from(u8::from(raw[0].abs() > tm[0]) + 2 * u8::from(raw[1].abs() > tm[1]));
         self.observer.hold(tau);
         self.own_prev = Some(([m.x, m.y], self.health));
 
@@ -1291,13 +1325,22 @@ mod tests {
         assert_eq!(build(&s, 1).unwrap().name(), NAME);
         assert_eq!(control::diagnostic_names(NAME).len(), DIAGNOSTICS.len());
         assert!(DIAGNOSTICS.len() <= MAX_DIAG);
-        assert!(control::validate(&s).unwrap().is_empty(), "{:?}", control::validate(&s));
+        // The one warning the thesis' gains get on this drive: noise saturates it.
+        let w = control::validate(&s).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].starts_with("alpha[0] = 3.4"), "{w:?}");
+        let quiet = scenario("[control.gains]\nalpha = [0.5, 3.4]\n");
+        assert!(control::validate(&quiet).unwrap().is_empty());
     }
 
     #[test]
     fn filter_and_threshold_follow_the_control_period() {
         assert_relative_eq!(default_cutoff_hz(1e-3), 1.25);
-        assert_relative_eq!(default_cutoff_hz(1e-2), 1.25 / 10f64.cbrt(), epsilon = 1e-12);
+        assert_relative_eq!(
+            default_cutoff_hz(1e-2),
+            1.25 / 10f64.cbrt(),
+            epsilon = 1e-12
+        );
         assert_relative_eq!(default_threshold(1e-3), 0.2);
         assert_relative_eq!(default_threshold(1e-2), 0.25);
         assert_relative_eq!(default_threshold(1e-4), 0.2);
@@ -1344,7 +1387,11 @@ mod tests {
         assert!(c.eq_3_32 && c.eq_3_33 && c.eq_3_43_44, "{c:?}");
         let k = 3.4 / l.sqrt() - 2.0;
         assert_relative_eq!(c.k, k, epsilon = 1e-12);
-        assert_relative_eq!(c.beta_min_3_33, (k * k + 1.0) * l / (2.0 * k), epsilon = 1e-12);
+        assert_relative_eq!(
+            c.beta_min_3_33,
+            (k * k + 1.0) * l / (2.0 * k),
+            epsilon = 1e-12
+        );
         // 3.44 at b̄ = √|γ̇| is 3.33, so the best b̄ needs no more.
         assert!(c.beta_min_3_44 <= c.beta_min_3_33 + 1e-12);
         // α too small for the rate: 3.32 fails (and 3.33 with it).
@@ -1354,7 +1401,12 @@ mod tests {
         let c = Conditions::check(3.4, 0.05, l);
         assert!(c.eq_3_32 && !c.eq_3_33 && !c.eq_3_43_44, "{c:?}");
         // 3.43–3.44 checked by brute force over b̄ against the closed form.
-        for (a, b, l) in [(3.4, 2.6, 0.112), (1.0, 0.3, 0.2), (0.6, 0.5, 0.3), (2.0, 0.12, 0.1)] {
+        for (a, b, l) in [
+            (3.4, 2.6, 0.112),
+            (1.0, 0.3, 0.2),
+            (0.6, 0.5, 0.3),
+            (2.0, 0.12, 0.1),
+        ] {
             let c = Conditions::check(a, b, l);
             let holds = (1..2000).map(|i| i as f64 * a / 4000.0).any(|bb: f64| {
                 let x = bb * (a - 2.0 * bb);
@@ -1375,13 +1427,22 @@ mod tests {
         assert_relative_eq!(bounds[0], 20.0 / s.vehicle.m(), epsilon = 1e-12);
         assert_eq!(bounds[1], 0.0);
         let w = control::validate(&s).unwrap();
-        assert!(w.iter().any(|w| w.contains("alpha[0]") && w.contains("3.32")), "{w:?}");
+        assert!(
+            w.iter()
+                .any(|w| w.contains("alpha[0]") && w.contains("3.32")),
+            "{w:?}"
+        );
         // The thesis' own experiment does not.
         let s = scenario(
             "[[faults]]\nvehicle = 2\nchannel = \"drive\"\nkind = \"additive\"\nstart_s = 12.0\n\
              signal = { sin_amplitude = -0.18, sin_omega = 2.0 }\n",
         );
-        assert!(control::validate(&s).unwrap().is_empty());
+        assert!(
+            control::validate(&s)
+                .unwrap()
+                .iter()
+                .all(|w| !w.contains("eq. 3."))
+        );
     }
 
     /// The closed loop of eq. 3.34, ė = −α sig(e)^½ + ε, ε̇ = −β sign e + γ̇, with the thesis'
@@ -1416,8 +1477,16 @@ mod tests {
         };
         let (settled, late, nu) = run(3.4, 0.0);
         for j in 0..2 {
-            assert!(settled[j] < 2.5, "channel {j}: |e| ≥ {tol} until {} s", settled[j]);
-            assert!(late[j] < 1e-5, "channel {j}: |e| up to {} after 4 s", late[j]);
+            assert!(
+                settled[j] < 2.5,
+                "channel {j}: |e| ≥ {tol} until {} s",
+                settled[j]
+            );
+            assert!(
+                late[j] < 1e-5,
+                "channel {j}: |e| up to {} after 4 s",
+                late[j]
+            );
         }
         // ν has become the perturbation (eq. 3.34 with e ≡ 0: ε = γ).
         assert_relative_eq!(nu, gamma(10.0), epsilon = 2e-3);
@@ -1447,7 +1516,10 @@ mod tests {
                 .filter(|e| {
                     matches!(
                         e.event_kind(),
-                        EventKind::Detected | EventKind::Classified | EventKind::Excluded | EventKind::Reassigned
+                        EventKind::Detected
+                            | EventKind::Classified
+                            | EventKind::Excluded
+                            | EventKind::Reassigned
                     )
                 })
                 .map(|e| format!("{} at {:.3}: {}", e.event_kind().name(), e.t, e.message()))
@@ -1511,7 +1583,14 @@ mod tests {
         for me in [1, 2, 4] {
             let mut law = Dftfc::new(&s, me).unwrap();
             let b = pos(me);
-            let meas = Measured { vehicle: me, motors_on: 1, x: b.x, y: b.y, v: b.v, ..Default::default() };
+            let meas = Measured {
+                vehicle: me,
+                motors_on: 1,
+                x: b.x,
+                y: b.y,
+                v: b.v,
+                ..Default::default()
+            };
             let nb = |health_of_3: f64| -> Vec<Neighbour> {
                 [1, 2, 3, 4]
                     .into_iter()
@@ -1532,25 +1611,63 @@ mod tests {
                     })
                     .collect()
             };
-            let leader = Neighbour { id: LEADER, weight: 1.0, state: lead, delta_mean: 1.0, fresh: true, offset: [0.0; 2] };
+            let leader = Neighbour {
+                id: LEADER,
+                weight: 1.0,
+                state: lead,
+                delta_mean: 1.0,
+                fresh: true,
+                offset: [0.0; 2],
+            };
             let offset = s.follower(me).unwrap().offset;
             // Tick 0: everyone healthy. Tick 1: vehicle 3 broadcast health 0 at tick 0.
             let healthy = nb(1.0);
-            let out = law.step(&Input { t: 0.0, dt: 0.001, me, offset, meas, leader: Some(&leader), neighbours: &healthy });
+            let out = law.step(&Input {
+                t: 0.0,
+                dt: 0.001,
+                me,
+                offset,
+                meas,
+                leader: Some(&leader),
+                neighbours: &healthy,
+            });
             assert!(out.assignment.is_none());
             let excluded = nb(0.0);
-            let out = law.step(&Input { t: 0.001, dt: 0.001, me, offset, meas, leader: Some(&leader), neighbours: &excluded });
+            let out = law.step(&Input {
+                t: 0.001,
+                dt: 0.001,
+                me,
+                offset,
+                meas,
+                leader: Some(&leader),
+                neighbours: &excluded,
+            });
             let a = out.assignment.clone().expect("re-assigned");
             assert_eq!(a.vehicles, vec![1, 2, 4]);
             assert_eq!(a.offsets, s.formation[0].slots);
-            assert_eq!(out.slot as usize, a.assigned_slot[a.vehicles.iter().position(|v| *v == me).unwrap()]);
+            assert_eq!(
+                out.slot as usize,
+                a.assigned_slot[a.vehicles.iter().position(|v| *v == me).unwrap()]
+            );
             assert!(out.events.iter().any(|e| e.kind == EventKind::Reassigned));
             solved.push(a);
         }
         for a in &solved[1..] {
             assert_eq!(
-                (&a.vehicles, &a.positions, &a.slots, &a.assigned_slot, a.cost.to_bits()),
-                (&solved[0].vehicles, &solved[0].positions, &solved[0].slots, &solved[0].assigned_slot, solved[0].cost.to_bits())
+                (
+                    &a.vehicles,
+                    &a.positions,
+                    &a.slots,
+                    &a.assigned_slot,
+                    a.cost.to_bits()
+                ),
+                (
+                    &solved[0].vehicles,
+                    &solved[0].positions,
+                    &solved[0].slots,
+                    &solved[0].assigned_slot,
+                    solved[0].cost.to_bits()
+                )
             );
         }
         // The front car takes the front slot, the inner car the inner one, the back car the back.
@@ -1563,11 +1680,34 @@ mod tests {
         s.control.baseline = true;
         let mut law = Dftfc::new(&s, 1).unwrap();
         let mut stage1 = formation::Formation::new(&s, 1).unwrap();
-        let meas = Measured { vehicle: 1, motors_on: 1, x: -0.05, y: -2.15, v: 1.1, ..Default::default() };
-        let input = Input { t: 0.0, dt: 0.001, me: 1, offset: [0.0, 0.5], meas, leader: None, neighbours: &[] };
+        let meas = Measured {
+            vehicle: 1,
+            motors_on: 1,
+            x: -0.05,
+            y: -2.15,
+            v: 1.1,
+            ..Default::default()
+        };
+        let input = Input {
+            t: 0.0,
+            dt: 0.001,
+            me: 1,
+            offset: [0.0, 0.5],
+            meas,
+            leader: None,
+            neighbours: &[],
+        };
         let (a, b) = (law.step(&input), stage1.step(&input));
-        assert_eq!((a.tau, a.reference, a.health), (b.tau, b.reference, b.health));
+        assert_eq!(
+            (a.tau, a.reference, a.health),
+            (b.tau, b.reference, b.health)
+        );
         assert_eq!(a.diag[slot_of("v_d")], stage1_diag(&b, "v_d"));
-        assert!(control::validate(&s).unwrap().iter().all(|w| !w.contains("baseline")));
+        assert!(
+            control::validate(&s)
+                .unwrap()
+                .iter()
+                .all(|w| !w.contains("baseline"))
+        );
     }
 }

@@ -12,6 +12,7 @@
 //! | `dftfc`             | [`dftfc`]       | ch. 3 Stages 1 + 2: HOSM observer, super-twisting, severity, re-assignment (eq. 3.17–3.50) |
 //! | `ftcc_smc`          | [`ftcc_smc`]    | ch. 4 SMC under fading (eq. 4.10–4.16) on consistent dimensions ([`consensus`]) |
 //! | `ftcc_itsm`         | [`ftcc_itsm`]   | ch. 4 ITSM FTCC under fading and faults (eq. 4.28–4.33) on consistent dimensions |
+//! | `aftcc`             | [`aftcc`]       | ch. 5 adaptive NFTSM FTCC under fading, faults and disturbances (eq. 5.13–5.18) on the same dimensions |
 //! | (leader, id 0)      | [`leader`]      | the virtual vehicle of ch. 3 / the virtual leader of ch. 4–5 |
 //!
 //! [`build`] picks the law for a vehicle, [`validate`] checks `[control.gains]` before any
@@ -30,15 +31,16 @@ use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
 use crate::assignment::Assignment;
 use crate::error::GainsError;
 
-pub mod dftfc;
+pub mod aftcc;
 pub mod consensus;
+pub mod dftfc;
 pub mod formation;
 pub mod ftcc_itsm;
 pub mod ftcc_smc;
 pub mod leader;
 
 /// The laws [`build`] knows, by their `control.law` name.
-pub const KNOWN_LAWS: &[&str] = &[formation::NAME, dftfc::NAME, ftcc_smc::NAME, ftcc_itsm::NAME];
+pub const KNOWN_LAWS: &[&str] = &[formation::NAME, dftfc::NAME, ftcc_smc::NAME, ftcc_itsm::NAME, aftcc::NAME];
 
 /// One vehicle this car hears: the leader, or a follower neighbour.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -145,6 +147,7 @@ pub fn build(scenario: &Scenario, me: VehicleId) -> Result<Box<dyn Law>, GainsEr
         ftcc_smc::NAME => Ok(Box::new(ftcc_smc::FtccSmc::new(scenario, me)?)),
         ftcc_itsm::NAME => Ok(Box::new(ftcc_itsm::FtccItsm::new(scenario, me)?)),
         dftfc::NAME => Ok(Box::new(dftfc::Dftfc::new(scenario, me)?)),
+        aftcc::NAME => Ok(Box::new(aftcc::Aftcc::new(scenario, me)?)),
         other => Err(unknown_law(other)),
     }
 }
@@ -157,6 +160,7 @@ pub fn diagnostic_names(law: &str) -> &'static [&'static str] {
         ftcc_smc::NAME => ftcc_smc::DIAGNOSTICS,
         ftcc_itsm::NAME => ftcc_itsm::DIAGNOSTICS,
         dftfc::NAME => dftfc::DIAGNOSTICS,
+        aftcc::NAME => aftcc::DIAGNOSTICS,
         leader::NAME => leader::DIAGNOSTICS,
         _ => &[],
     }
@@ -177,6 +181,7 @@ pub fn validate(scenario: &Scenario) -> Result<Vec<String>, GainsError> {
         }
         ftcc_smc::NAME => Ok(ftcc_smc::Gains::from_control(&scenario.control)?.warnings(scenario)),
         ftcc_itsm::NAME => Ok(ftcc_itsm::Gains::from_control(&scenario.control)?.warnings(scenario)),
+        aftcc::NAME => Ok(aftcc::Gains::from_control(&scenario.control)?.warnings(scenario)),
         other => Err(unknown_law(other)),
     }
 }

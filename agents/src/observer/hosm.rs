@@ -26,7 +26,7 @@
 //! equivalent injection z₂,eq = d (3.20; Shtessel et al. 2014, §3.2), i.e. it is the
 //! low-frequency content of the switching signal that the print filters. Discretised at the
 //! control period T_c: predict with a and ξ, then correct with the new innovation
-//! (ω̂ += T_c z₁(χ̃), ξ += T_c K₂ sign χ̃).
+//! (ω̂ += T_c z₁(χ̃), ξ += T_c z₂(χ̃)).
 //!
 //! **Filter (replaces 3.21).** F(s) = b_l / (1 − a s⁻¹ − … − a s⁻⁵) is not a low-pass filter:
 //! multiplied out it is b_l s⁵ / (s⁵ − a s⁴ − … − a), whose gain tends to b_l at high frequency
@@ -34,10 +34,10 @@
 //! its place: a second-order Butterworth low-pass on ξ, −3 dB at `cutoff_hz`, bilinear with the
 //! cutoff prewarped. Butterworth for its flat passband: the sinusoidal severe fault of chapter 3
 //! (2 rad/s) must come through at nearly its full size to cross the 65 % line even when the
-//! cutoff is low (at 10 ms it is 0.46 Hz = 2.9 rad/s: 0.90 of the amplitude passes); its 4 %
+//! cutoff is low (at 10 ms it is 0.58 Hz = 3.6 rad/s: 0.96 of the amplitude passes); its 4 %
 //! step overshoot is far from that line for the 40 % partial fault.
 //!
-//! **Estimate (3.22).** Δϑ̂ = B̄(ψ)⁻¹ M̄(ψ) F[ξ]: the print's ℓ(t) ∗ M̄ z₂,eq with the B̄⁻¹ the
+//! **Estimate (3.22).** Δϑ̂ = B̄(ψ)⁻¹ M̄(ψ) F(ξ): the print's ℓ(t) ∗ M̄ z₂,eq with the B̄⁻¹ the
 //! fault's path through B̄ needs (B̄ = diag(1 + sin²ψ, 1)).
 //!
 //! **When the model cannot be trusted, the observer holds.** While the measured |ψ| is within
@@ -133,7 +133,7 @@ pub struct Estimate {
     pub innovation: Vector2<f64>,
     /// ξ, the equivalent injection (unfiltered), (m/s², rad/s²).
     pub injection: Vector2<f64>,
-    /// Δϑ̂ = B̄⁻¹ M̄ F[ξ], the additive fault estimate (drive, steering), N·m (the model's units).
+    /// Δϑ̂ = B̄⁻¹ M̄ F(ξ), the additive fault estimate (drive, steering), N·m (the model's units).
     pub fault: Vector2<f64>,
     /// The observer held this step (steering at its stop, or the first sample).
     pub held: bool,
@@ -209,7 +209,10 @@ impl Hosm {
         self.psi = Some(psi);
         let coupling = (self.model.v_bar(psi, y.x, y.y) * y).x.abs();
         let warming = (self.samples as f64) * self.dt < self.gains.warmup_s;
-        let hold = warming || self.at_stop(psi_prev) || self.at_stop(psi) || coupling > self.gains.coupling_hold;
+        let hold = warming
+            || self.at_stop(psi_prev)
+            || self.at_stop(psi)
+            || coupling > self.gains.coupling_hold;
         let dt = self.dt;
         // Predict over the period with the model, the held torque and the injection.
         let a = self.nominal_accel(psi_prev, self.omega, self.tau);
@@ -219,7 +222,8 @@ impl Hosm {
         let e = y - self.omega;
         for j in 0..2 {
             let s = sign(e[j]);
-            self.omega[j] += dt * (self.gains.k1[j] * e[j].abs().sqrt() * s + self.gains.k3[j] * e[j]);
+            self.omega[j] +=
+                dt * (self.gains.k1[j] * e[j].abs().sqrt() * s + self.gains.k3[j] * e[j]);
             if !hold {
                 self.xi[j] += dt * (self.gains.k2[j] * s + self.gains.k4[j] * e[j]);
             }
@@ -346,7 +350,11 @@ mod tests {
                 Vector2::new(-p.rolling * st.omega[0], 0.0)
             });
             if (1.0..2.0).contains(&t) {
-                assert!(o.fault.x.abs() < 0.005, "false estimate {} at {t}", o.fault.x);
+                assert!(
+                    o.fault.x.abs() < 0.005,
+                    "false estimate {} at {t}",
+                    o.fault.x
+                );
             }
         }
         assert_relative_eq!(est.x, fault, max_relative = 0.02);

@@ -1,0 +1,991 @@
+//! `aftcc`: chapter 5's adaptive fault-tolerant cooperative control — the adaptive
+//! non-singular fast terminal sliding mode (NFTSM) law of Theorems 5–6, eq. 5.13–5.18 — on the
+//! consistent dimensions of chapter 4 ([`consensus`]).
+//!
+//! One step, in order (every interpretation is argued in `docs/thesis-map.md`, "Chapter 5 —
+//! AFTCC"; the adaptation study is in `docs/aftcc.md`):
+//!
+//! 1. **What was heard** (eq. 5.8). On a faded link (δ* < 1) the receiver divides by δ* and is
+//!    left with a zero-mean multiplicative noise of relative size σ_δ/δ* (11 % in chapter 5),
+//!    white from tick to tick. With `neighbour_filter_s` > 0 the neighbour's error against its
+//!    own slot (a slow quantity) is low-passed before it enters the sums; 0 is the thesis as
+//!    printed. Clean links (the leader's, δ* = 1) are never filtered.
+//! 2. **Consensus errors** (eq. 5.9): e1 = (t̂·E_xy, E_ψ + λ) in (m, rad) and e2 = ė1 in
+//!    (m/s, rad/s), from [`consensus::Consensus::errors`], exactly as `ftcc_smc` / `ftcc_itsm`.
+//! 3. **Surface** (eq. 5.13), per channel: s = e1 + K₁ sig(e1)^η₁ + K₂ sig(e2)^η₂, with
+//!    1 < η₂ < 2 and η₁ > η₂ ([`surface`]).
+//! 4. **Adaptive switching gain** (eq. 5.17), per channel: σ̇ = μ (|s| − κσ), integrated exactly
+//!    over the control period with s held ([`adapt`]); optionally with a dead zone s₀,
+//!    σ̇ = μ (max(|s| − s₀, 0) − κσ). Its fixed point is (|s| − s₀)/κ.
+//! 5. **Smoothed switching term** (eq. 5.18): ν = −2σ sign(s) where σ|s| ≥ χ, −2σ² s/χ inside
+//!    the boundary layer |s| < χ/σ ([`switching`]; the printed inner branch −2σ s/χ is not
+//!    continuous at σ|s| = χ, and not of the outer branch's units).
+//! 6. **Control law** (eq. 5.16, one row): the desired ω̄̇ = (v̇, ẇ)
+//!    a = ω̄̇_S + (1/W_i) [u_eq + ν − K₃ sig(s)^ν₁ − K₄ sig(s)^ν₂],
+//!    u_eq = −(K₂η₂)⁻¹ sig(e2)^(2−η₂) ⊙ (1 + K₁η₁ |e1|^(η₁−1)) ([`reaching`]). The print
+//!    multiplies the whole bracket by diag(|ε₂|^(1−η₂))(K₂Λ₂)⁻¹, which is unbounded at ε₂ = 0
+//!    for every η₂ > 1; applied to u_eq alone it gives the non-singular sig(e2)^(2−η₂), and the
+//!    reaching terms enter ε̇₂ directly, which is the form the proof uses (5.27 keeps
+//!    K₂Λ₂ diag(|ε₂|^(η₂−1)) in front of them). (L_m + B)⁻¹ is realized row by row: 1/W_i, the
+//!    neighbours' error accelerations left to the switching term; ω̄̇_S is the 1 ⊗ τ_l
+//!    feed-forward.
+//! 7. A forward-only guard (not in the thesis): v̇ ≥ k_guard (v_min − v), so that the law never
+//!    backs the car up (the look-ahead and the fold are unstable in reverse).
+//! 8. τ = B̄⁻¹(M̄ a + V̄ ω̄ − f) on the nominal car, saturated to ±tau_max.
+//!
+//! `control.baseline`: the same law with a **constant** switching gain σ = `sigma_baseline`
+//! (no adaptation, so nothing that grows to meet a fault); fading compensation stays.
+
+use nalgebra::Vector2;
+use plant::Scenario;
+use plant::VehicleParams;
+use plant::bus::{Broadcast, LEADER, VehicleId};
+use plant::scenario::{Control, LeaderKind};
+use serde::{Deserialize, Serialize};
+
+use super::consensus::{self, Consensus, Fold, OffsetFrame};
+use super::{Input, Law, Neighbour, Output, parse_gains};
+use crate::error::GainsError;
+use crate::reference::wrap_angle;
+
+/// `control.law` name of this law.
+pub const NAME: &str = "aftcc";
+
+/// Names of [`Output::diag`] written by [`Aftcc`], in order. Channel `_v` is the drive (m, m/s,
+/// m/s²), `_w` the steering (rad, rad/s, rad/s²).
+pub const DIAGNOSTICS: &[&str] = &[
+    "s_v",       // 0: s of eq. 5.13, drive channel, m
+    "s_w",       // 1: s, steering channel, rad
+    "sigma_v",   // 2: σ of eq. 5.17, drive, m/s²
+    "sigma_w",   // 3: σ, steering, rad/s²
+    "switch_v",  // 4: ν of eq. 5.18, drive, m/s²
+    "switch_w",  // 5: ν, steering, rad/s²
+    "layer_v",   // 6: χ/σ, the boundary layer on |s|, drive, m (−1: σ = 0)
+    "layer_w",   // 7: χ/σ, steering, rad (−1: σ = 0)
+    "e1_v",      // 8: e1, drive, m
+    "e1_w",      // 9: e1, steering, rad
+    "e2_v",      // 10: e2 = ė1, drive, m/s
+    "e2_w",      // 11: e2, steering, rad/s
+    "eq_v",      // 12: u_eq, drive, m/s²
+    "eq_w",      // 13: u_eq, steering, rad/s²
+    "a_v",       // 14: v̇_d, m/s²
+    "a_w",       // 15: ẇ_d, rad/s²
+    "tau_drive", // 16: τ_N, drive, before saturation, N·m
+    "tau_steer", // 17: τ_N, steering, before saturation, N·m
+    "saturated", // 18: 1 drive + 2 steering
+    "lateral",   // 19: n̂·E_xy, m
+    "fold",      // 20: λ, rad
+    "weight",    // 21: W_i
+    "raw_x",     // 22: E_x of eq. 5.9, m
+    "raw_y",     // 23: E_y, m
+];
+
+/// Gains of `aftcc`, read from `[control.gains]`; every key is optional. Per-channel pairs are
+/// [drive, steering]. The drive channel's defaults are the thesis' printed numbers (section
+/// 5.4: K₁ = 5, K₂ = 3, K₃ = K₄ = 0.5, μ = 2.5, κ = 0.002, χ = 0.0035), except `dead_zone`
+/// (none printed); the rest is documented where it departs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// K₁ of eq. 5.13, on sig(e1)^η₁ (default [5, 1]; thesis 5).
+    pub k1: [f64; 2],
+    /// K₂ of eq. 5.13, on sig(e2)^η₂ (default [3, 0.05]; thesis 3). The steering channel's is
+    /// small so that its sliding motion, ė1 = −sig((e1 + K₁ sig(e1)^η₁)/K₂)^(1/η₂), is some ten
+    /// times faster than the lateral loop it serves (0.03 s at 10 mrad against ~1 s).
+    pub k2: [f64; 2],
+    /// K₃ of eq. 5.16, on sig(s)^ν₁ (default [0.5, 20]; thesis 0.5). The steering's scale is
+    /// rad/s² against an authority of tau_max₂ / I_w ≈ 67 rad/s².
+    pub k3: [f64; 2],
+    /// K₄ of eq. 5.16, on sig(s)^ν₂ (default [0.5, 20]; thesis 0.5).
+    pub k4: [f64; 2],
+    /// η₁ of eq. 5.13, > η₂ (default 2; not printed).
+    pub eta1: f64,
+    /// η₂ of eq. 5.13, in (1, 2) so that u_eq is non-singular (default 1.5; not printed).
+    pub eta2: f64,
+    /// ν₁ of eq. 5.16, > 1: fast far from s = 0 (default 5/3; not printed).
+    pub nu1: f64,
+    /// ν₂ of eq. 5.16, in (0, 1): finite-time near s = 0 (default 3/5; not printed).
+    pub nu2: f64,
+    /// μ of eq. 5.17, adaptation rate, 1/s² (default [2.5, 2.5]; thesis 2.5).
+    pub mu: [f64; 2],
+    /// κ of eq. 5.17, leakage, s² (default [0.002, 0.002]; thesis 0.002).
+    pub kappa: [f64; 2],
+    /// χ of eq. 5.18 (printed as ξ), the boundary layer σ|s| < χ (default [0.0035, 0.0035];
+    /// thesis 0.0035).
+    pub chi: [f64; 2],
+    /// s₀, a dead zone on |s| in the adaptation, m and rad (default [0, 0]: the thesis).
+    pub dead_zone: [f64; 2],
+    /// σ(0), the adaptive gain at t = 0 (default [0, 0]).
+    pub sigma0: [f64; 2],
+    /// σ_max, a projection of σ onto [0, σ_max] (default none: the thesis).
+    pub sigma_max: Option<[f64; 2]>,
+    /// The constant switching gain of `control.baseline` (default [0.1, 0.1]: the bound of the
+    /// chapter's disturbance, d̄ = 0.1, what a designer who knows nothing of the fault picks).
+    pub sigma_baseline: [f64; 2],
+    /// Time constant of the receiver's low-pass on a faded neighbour's slot error, s (default
+    /// 0.25: the 11 % white fading noise drops to 4.5 % of it; 0 = off, the thesis as
+    /// printed).
+    pub neighbour_filter_s: f64,
+    /// Lowest speed the law lets the car slow to, m/s (default 0.05).
+    pub v_min: f64,
+    /// Rate of the forward-only guard v̇ ≥ k_guard (v_min − v), 1/s (default 5).
+    pub k_guard: f64,
+    /// k_lat of the fold, rad per m (default 2).
+    pub k_lateral: f64,
+    /// k_head of the fold (default 1).
+    pub k_heading: f64,
+    /// λ_max, rad (default 0.5).
+    pub fold_max: f64,
+    /// Frame of the offsets (default `world`: the thesis' constant Δ_iL).
+    pub offset_frame: OffsetFrame,
+    /// Divide the faded fields by δ* (eq. 5.8; default true).
+    pub compensate_fading: bool,
+    /// Extrapolate broadcasts over their age (default true).
+    pub predict: bool,
+    /// Broadcasts older than this are ignored, s (default 0.5).
+    pub max_age: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            k1: [5.0, 1.0],
+            k2: [3.0, 0.05],
+            k3: [0.5, 20.0],
+            k4: [0.5, 20.0],
+            eta1: 2.0,
+            eta2: 1.5,
+            nu1: 5.0 / 3.0,
+            nu2: 3.0 / 5.0,
+            mu: [2.5, 2.5],
+            kappa: [0.002, 0.002],
+            chi: [0.0035, 0.0035],
+            dead_zone: [0.0, 0.0],
+            sigma0: [0.0, 0.0],
+            sigma_max: None,
+            sigma_baseline: [0.1, 0.1],
+            neighbour_filter_s: 0.25,
+            v_min: 0.05,
+            k_guard: 5.0,
+            k_lateral: 2.0,
+            k_heading: 1.0,
+            fold_max: 0.5,
+            offset_frame: OffsetFrame::World,
+            compensate_fading: true,
+            predict: true,
+            max_age: 0.5,
+        }
+    }
+}
+
+fn check(key: &str, v: f64, ok: bool, what: &str) -> Result<(), GainsError> {
+    if v.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(GainsError::Invalid {
+            law: NAME.into(),
+            key: key.into(),
+            message: format!("{what}, got {v}"),
+        })
+    }
+}
+
+impl Gains {
+    /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
+    pub fn from_control(control: &Control) -> Result<Self, GainsError> {
+        let g: Self = parse_gains(NAME, control)?;
+        for (k, x) in [("k1", g.k1), ("k2", g.k2), ("mu", g.mu), ("chi", g.chi)] {
+            for v in x {
+                check(k, v, v > 0.0, "must be a positive number")?;
+            }
+        }
+        for (k, x) in [
+            ("k3", g.k3),
+            ("k4", g.k4),
+            ("kappa", g.kappa),
+            ("dead_zone", g.dead_zone),
+            ("sigma0", g.sigma0),
+            ("sigma_baseline", g.sigma_baseline),
+        ] {
+            for v in x {
+                check(k, v, v >= 0.0, "must be ≥ 0")?;
+            }
+        }
+        check(
+            "eta2",
+            g.eta2,
+            g.eta2 > 1.0 && g.eta2 < 2.0,
+            "η₂ must lie in (1, 2) for a non-singular NFTSM (sig(e2)^(2−η₂) and |e2|^(η₂−1) finite)",
+        )?;
+        check(
+            "eta1",
+            g.eta1,
+            g.eta1 >= 1.0,
+            "η₁ must be ≥ 1 (|e1|^(η₁−1) is singular at 0 otherwise)",
+        )?;
+        check("nu1", g.nu1, g.nu1 > 0.0, "must be a positive number")?;
+        check("nu2", g.nu2, g.nu2 > 0.0, "must be a positive number")?;
+        for (k, v) in [
+            ("k_lateral", g.k_lateral),
+            ("k_heading", g.k_heading),
+            ("fold_max", g.fold_max),
+        ] {
+            check(k, v, v > 0.0, "must be a positive number")?;
+        }
+        for (k, v) in [
+            ("neighbour_filter_s", g.neighbour_filter_s),
+            ("k_guard", g.k_guard),
+            ("max_age", g.max_age),
+        ] {
+            check(k, v, v >= 0.0, "must be ≥ 0")?;
+        }
+        check("v_min", g.v_min, true, "must be a number")?;
+        if let Some(m) = g.sigma_max {
+            for v in m {
+                check("sigma_max", v, v > 0.0, "must be a positive number")?;
+            }
+        }
+        Ok(g)
+    }
+
+    /// The fold's gains.
+    pub fn fold(&self) -> Fold {
+        Fold {
+            k_lateral: self.k_lateral,
+            k_heading: self.k_heading,
+            max: self.fold_max,
+        }
+    }
+
+    /// Legal but doubtful settings for this scenario, one sentence each, naming the key.
+    pub fn warnings(&self, scenario: &Scenario) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.eta1 <= self.eta2 {
+            w.push(format!(
+                "eta1 = {} ≤ eta2 = {}: the NFTSM surface wants η₁ > η₂",
+                self.eta1, self.eta2
+            ));
+        }
+        if self.nu1 <= 1.0 || self.nu2 >= 1.0 {
+            w.push(format!(
+                "nu1 = {}, nu2 = {}: a fast terminal reaching law needs ν₁ > 1 > ν₂",
+                self.nu1, self.nu2
+            ));
+        }
+        for k in 0..2 {
+            let ch = if k == 0 { "drive" } else { "steering" };
+            let rate = self.mu[k] * self.kappa[k];
+            if self.kappa[k] == 0.0 {
+                w.push(format!(
+                    "kappa[{k}] = 0: nothing bounds σ ({ch}); it integrates |s| for ever"
+                ));
+            } else if !scenario.control.baseline
+                && self.sigma_max.is_none()
+                && rate * scenario.duration_s < 3.0
+            {
+                w.push(format!(
+                    "kappa[{k}] = {}: σ ({ch}) forgets at μκ = {rate:.3}/s (time constant {:.0} s, the run is {} s) and \
+                     nothing caps it: a transient or the noise floor of |s| raises it towards |s|/κ = {:.0}·|s| and \
+                     the boundary layer χ/σ shrinks below the noise (docs/aftcc.md)",
+                    self.kappa[k],
+                    1.0 / rate,
+                    scenario.duration_s,
+                    1.0 / self.kappa[k]
+                ));
+            }
+        }
+        if scenario.fading.iter().any(|f| f.sigma > 0.0) && self.neighbour_filter_s == 0.0 {
+            w.push(
+                "neighbour_filter_s = 0: faded neighbours enter s with their σ_δ/δ* white noise (11 % of their \
+                 distance from the origin in chapter 5)"
+                    .into(),
+            );
+        }
+        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
+        if !self.compensate_fading && !scenario.fading.is_empty() {
+            w.push(
+                "compensate_fading = false: faded positions are used as received, biased by δ*"
+                    .into(),
+            );
+        }
+        w
+    }
+}
+
+/// The NFTSM surface of eq. 5.13 for one channel: s = e1 + k₁ sig(e1)^η₁ + k₂ sig(e2)^η₂.
+pub fn surface(e1: f64, e2: f64, k1: f64, k2: f64, eta1: f64, eta2: f64) -> f64 {
+    e1 + k1 * consensus::sig(e1, eta1) + k2 * consensus::sig(e2, eta2)
+}
+
+/// The equivalent part of eq. 5.16 for one channel: the ė2 that cancels the drift of s,
+/// −(k₂η₂)⁻¹ sig(e2)^(2−η₂) (1 + k₁η₁ |e1|^(η₁−1)). Finite everywhere for η₁ ≥ 1, 1 < η₂ < 2.
+pub fn equivalent(e1: f64, e2: f64, k1: f64, k2: f64, eta1: f64, eta2: f64) -> f64 {
+    let slope = 1.0
+        + k1 * eta1
+            * if eta1 == 1.0 {
+                1.0
+            } else {
+                e1.abs().powf(eta1 - 1.0)
+            };
+    -consensus::sig(e2, 2.0 - eta2) * slope / (k2 * eta2)
+}
+
+/// The smoothed switching term of eq. 5.18 for one channel: −2σ sign(s) where σ|s| ≥ χ,
+/// −2σ² s/χ inside (continuous at σ|s| = χ, |ν| ≤ 2σ); 0 for σ ≤ 0.
+pub fn switching(sigma: f64, s: f64, chi: f64) -> f64 {
+    if sigma <= 0.0 {
+        return 0.0;
+    }
+    if sigma * s.abs() >= chi {
+        -2.0 * sigma * s.signum()
+    } else {
+        -2.0 * sigma * sigma * s / chi
+    }
+}
+
+/// The bracket of eq. 5.16 for one channel: u_eq + ν − k₃ sig(s)^ν₁ − k₄ sig(s)^ν₂.
+pub fn reaching(e1: f64, e2: f64, s: f64, sigma: f64, g: &Gains, k: usize) -> f64 {
+    equivalent(e1, e2, g.k1[k], g.k2[k], g.eta1, g.eta2) + switching(sigma, s, g.chi[k])
+        - g.k3[k] * consensus::sig(s, g.nu1)
+        - g.k4[k] * consensus::sig(s, g.nu2)
+}
+
+/// One control period of the adaptive law of eq. 5.17 with a dead zone s₀:
+/// σ̇ = μ (max(|s| − s₀, 0) − κσ), solved exactly over `dt` with s held: σ relaxes towards its
+/// fixed point (|s| − s₀)⁺/κ at rate μκ. With κ = 0 it integrates: σ + μ (|s| − s₀)⁺ dt.
+pub fn adapt(sigma: f64, s_abs: f64, mu: f64, kappa: f64, dead_zone: f64, dt: f64) -> f64 {
+    let drive = (s_abs - dead_zone).max(0.0);
+    if kappa <= 0.0 {
+        return sigma + mu * drive * dt;
+    }
+    let fixed = drive / kappa;
+    fixed + (sigma - fixed) * (-mu * kappa * dt).exp()
+}
+
+/// The receiver-side low-pass on one faded neighbour: its error against its own slot (x, y, φ,
+/// v, w, and the world velocity ẋ, ẏ), filtered, and the broadcast rebuilt from it.
+#[derive(Debug, Clone)]
+struct Heard {
+    id: VehicleId,
+    err: [f64; 7],
+    rebuilt: Broadcast,
+}
+
+/// Chapter 5's adaptive NFTSM fault-tolerant cooperative control (eq. 5.13–5.18); see the module
+/// docs.
+#[derive(Debug, Clone)]
+pub struct Aftcc {
+    me: VehicleId,
+    gains: Gains,
+    model: VehicleParams,
+    consensus: Consensus,
+    baseline: bool,
+    /// σ of eq. 5.17, [drive, steering].
+    sigma: Vector2<f64>,
+    /// The low-passed faded neighbours.
+    heard: Vec<Heard>,
+}
+
+impl Aftcc {
+    /// The law of follower `me` in `scenario`.
+    pub fn new(scenario: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
+        let gains = Gains::from_control(&scenario.control)?;
+        if me == LEADER || scenario.follower(me).is_none() {
+            return Err(GainsError::NoSuchVehicle {
+                law: NAME.into(),
+                vehicle: me,
+            });
+        }
+        Ok(Self::with_gains(me, gains, scenario))
+    }
+
+    /// The law with explicit gains (the rest from `scenario`).
+    pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
+        let mut consensus = Consensus::new(
+            scenario.leader.path.clone(),
+            gains.offset_frame,
+            scenario.vehicle.l,
+            gains.fold(),
+            gains.max_age,
+            gains.predict,
+        );
+        if scenario.leader.kind == LeaderKind::Car {
+            consensus = consensus.with_car_leader();
+        }
+        let baseline = scenario.control.baseline;
+        let sigma = Vector2::from(if baseline {
+            gains.sigma_baseline
+        } else {
+            gains.sigma0
+        });
+        Self {
+            me,
+            gains,
+            model: scenario.vehicle.clone(),
+            consensus,
+            baseline,
+            sigma,
+            heard: Vec::new(),
+        }
+    }
+
+    /// The gains in use.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// σ, the switching gain now, [drive, steering].
+    pub fn sigma(&self) -> Vector2<f64> {
+        self.sigma
+    }
+
+    /// Step 1: the neighbours as the consensus should see them. A faded one (δ* < 1) is
+    /// replaced by its slot plus its low-passed slot error, already divided by δ* (so its
+    /// δ* becomes 1); the others pass unchanged.
+    fn filtered(&mut self, input: &Input) -> Vec<Neighbour> {
+        let tf = self.gains.neighbour_filter_s;
+        let compensate = self.gains.compensate_fading;
+        let mut out = Vec::with_capacity(input.neighbours.len());
+        for n in input.neighbours {
+            let faded = n.delta_mean < 1.0 && n.delta_mean > 0.0;
+            let k = self.heard.iter().position(|h| h.id == n.id);
+            if tf <= 0.0 || !faded {
+                if let Some(k) = k {
+                    self.heard.remove(k);
+                }
+                out.push(*n);
+                continue;
+            }
+            if !n.fresh {
+                match k {
+                    Some(k) => out.push(Neighbour {
+                        state: self.heard[k].rebuilt,
+                        delta_mean: 1.0,
+                        ..*n
+                    }),
+                    None => out.push(*n),
+                }
+                continue;
+            }
+            let b = if compensate {
+                consensus::unfade(&n.state, n.delta_mean)
+            } else {
+                n.state
+            };
+            // The broadcast is the sender's state one control period ago.
+            let sent = input.t - input.dt;
+            let slot = self.consensus.slot(n.offset, sent);
+            let raw = [
+                b.x - slot.pos.x,
+                b.y - slot.pos.y,
+                wrap_angle(b.phi - slot.heading),
+                b.v - slot.omega.x,
+                b.w - slot.omega.y,
+                b.vel[0] - slot.vel.x,
+                b.vel[1] - slot.vel.y,
+            ];
+            let alpha = 1.0 - (-input.dt / tf).exp();
+            let err = match k {
+                Some(k) => {
+                    let h = &mut self.heard[k];
+                    for (f, r) in h.err.iter_mut().zip(raw) {
+                        *f += alpha * (r - *f);
+                    }
+                    h.err
+                }
+                None => raw,
+            };
+            let rebuilt = Broadcast {
+                x: slot.pos.x + err[0],
+                y: slot.pos.y + err[1],
+                phi: slot.heading + err[2],
+                v: slot.omega.x + err[3],
+                w: slot.omega.y + err[4],
+                vel: [slot.vel.x + err[5], slot.vel.y + err[6]],
+                acc: [slot.acc.x, slot.acc.y],
+                ..b
+            };
+            match k {
+                Some(k) => self.heard[k].rebuilt = rebuilt,
+                None => self.heard.push(Heard {
+                    id: n.id,
+                    err,
+                    rebuilt,
+                }),
+            }
+            out.push(Neighbour {
+                state: rebuilt,
+                delta_mean: 1.0,
+                ..*n
+            });
+        }
+        out
+    }
+}
+
+impl Law for Aftcc {
+    fn step(&mut self, input: &Input) -> Output {
+        let neighbours = self.filtered(input);
+        let heard = Input {
+            neighbours: &neighbours,
+            ..*input
+        };
+        let g = &self.gains;
+        let e = self.consensus.errors(&heard, g.compensate_fading);
+        let s =
+            Vector2::from_fn(|k, _| surface(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
+        let eq =
+            Vector2::from_fn(|k, _| equivalent(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
+        let nu = Vector2::from_fn(|k, _| switching(self.sigma[k], s[k], g.chi[k]));
+        let bracket =
+            Vector2::from_fn(|k, _| reaching(e.e1[k], e.e2[k], s[k], self.sigma[k], g, k));
+        let w = if e.weight > 0.0 { e.weight } else { 1.0 };
+        let mut a = e.slot.omega_dot + bracket / w;
+        a.x = a.x.max(g.k_guard * (g.v_min - input.meas.v));
+        let raw = consensus::computed_torque(&self.model, &input.meas, &a);
+        let (tau, saturated) = consensus::saturate(&raw, self.model.tau_max);
+        let layer = Vector2::from_fn(|k, _| {
+            if self.sigma[k] > 0.0 {
+                g.chi[k] / self.sigma[k]
+            } else {
+                -1.0
+            }
+        });
+        let sigma_now = self.sigma;
+        if !self.baseline {
+            for k in 0..2 {
+                let next = adapt(
+                    self.sigma[k],
+                    s[k].abs(),
+                    g.mu[k],
+                    g.kappa[k],
+                    g.dead_zone[k],
+                    input.dt,
+                );
+                self.sigma[k] = g.sigma_max.map_or(next, |m| next.min(m[k]));
+            }
+        }
+
+        let mut out = Output {
+            tau,
+            motors_on: true,
+            health: 1.0,
+            fault_estimate: [0.0; 2],
+            slot: self.me as i32 - 1,
+            reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
+            ..Default::default()
+        };
+        let diag = [
+            s.x,
+            s.y,
+            sigma_now.x,
+            sigma_now.y,
+            nu.x,
+            nu.y,
+            layer.x,
+            layer.y,
+            e.e1.x,
+            e.e1.y,
+            e.e2.x,
+            e.e2.y,
+            eq.x,
+            eq.y,
+            a.x,
+            a.y,
+            raw.x,
+            raw.y,
+            saturated,
+            e.lateral,
+            e.fold,
+            e.weight,
+            e.raw.xy.x,
+            e.raw.xy.y,
+        ];
+        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
+        out.diag[..diag.len()].copy_from_slice(&diag);
+        out
+    }
+
+    fn reset(&mut self) {
+        self.consensus.reset();
+        self.heard.clear();
+        self.sigma = Vector2::from(if self.baseline {
+            self.gains.sigma_baseline
+        } else {
+            self.gains.sigma0
+        });
+    }
+
+    fn name(&self) -> &'static str {
+        NAME
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::consensus::{computed_torque, slot_state};
+    use approx::assert_relative_eq;
+    use plant::bus::Measured;
+    use std::path::Path;
+
+    /// Chapter 5's team on a line (leader at 0.3 m/s along x): F1 hears the leader, F2 and F3
+    /// hear F1 (A = [[0,0,0],[1,0,0],[1,0,0]], B = diag(1,0,0)); `extra` appended.
+    fn scenario(extra: &str) -> Scenario {
+        let text = format!(
+            r#"
+            name = "aftcc-unit"
+            duration_s = 10.0
+            [vehicle]
+            m_c = 2.5
+            tau_max = [8.0, 0.1]
+            psi_max = 0.8
+            [leader.path]
+            kind = "line"
+            speed = 0.3
+            [[followers]]
+            id = 1
+            offset = [0.0, 0.5]
+            [[followers]]
+            id = 2
+            offset = [0.0, -0.5]
+            [[followers]]
+            id = 3
+            offset = [-0.5, 0.0]
+            [graph]
+            a = [[0, 0, 0], [1, 0, 0], [1, 0, 0]]
+            b = [1, 0, 0]
+            [control]
+            law = "aftcc"
+            {extra}
+            "#
+        );
+        let s = Scenario::parse(&text, Path::new("t.toml")).expect("parses");
+        s.validate(Path::new("t.toml")).expect("valid");
+        s
+    }
+
+    fn leader() -> Neighbour {
+        Neighbour {
+            id: LEADER,
+            weight: 1.0,
+            state: Broadcast::default(),
+            delta_mean: 1.0,
+            fresh: true,
+            offset: [0.0; 2],
+        }
+    }
+
+    /// The measurement of a car sitting exactly on its slot at time t.
+    fn on_slot(s: &Scenario, offset: [f64; 2], t: f64) -> Measured {
+        let slot = slot_state(&s.leader.path, offset, OffsetFrame::World, s.vehicle.l, t);
+        Measured {
+            x: slot.pos.x,
+            y: slot.pos.y,
+            phi: slot.heading,
+            psi: slot.psi,
+            v: slot.omega.x,
+            w: slot.omega.y,
+            ..Default::default()
+        }
+    }
+
+    /// The surface (5.13) and the law (5.16) are finite, and 0, where the errors are 0 — the
+    /// point of choosing 1 < η₂ < 2 and η₁ ≥ 1 — and stay finite where only e2 vanishes, where the
+    /// printed (5.16), which multiplies its whole bracket by |ε₂|^(1−η₂), is infinite.
+    #[test]
+    fn surface_and_law_are_finite_at_zero() {
+        let g = Gains::default();
+        for k in 0..2 {
+            let (k1, k2) = (g.k1[k], g.k2[k]);
+            assert_eq!(surface(0.0, 0.0, k1, k2, g.eta1, g.eta2), 0.0);
+            assert_eq!(equivalent(0.0, 0.0, k1, k2, g.eta1, g.eta2), 0.0);
+            assert_eq!(reaching(0.0, 0.0, 0.0, 0.3, &g, k), 0.0);
+            for e1 in [-0.4, -1e-9, 0.0, 1e-9, 0.2] {
+                for e2 in [-0.5, -1e-300, 0.0, 1e-300, 0.3] {
+                    let s = surface(e1, e2, k1, k2, g.eta1, g.eta2);
+                    assert!(s.is_finite());
+                    assert!(equivalent(e1, e2, k1, k2, g.eta1, g.eta2).is_finite());
+                    assert!(reaching(e1, e2, s, 0.3, &g, k).is_finite());
+                }
+            }
+        }
+        // The printed factor diag(|ε₂|^(1−η₂)) for η₂ = 1.5, at ε₂ = 0:
+        assert!(0.0f64.powf(1.0 - g.eta2).is_infinite());
+        // A whole step of the law at e = 0: a car exactly on its slot gets the slot's
+        // feed-forward torque, B̄⁻¹(M̄ ω̄̇_S + V̄ ω̄ − f), and nothing else.
+        let s = scenario("");
+        let mut law = Aftcc::new(&s, 1).unwrap();
+        let (t, offset) = (2.0, [0.0, 0.5]);
+        let meas = on_slot(&s, offset, t);
+        let lead = leader();
+        let out = law.step(&Input {
+            t,
+            dt: 0.001,
+            me: 1,
+            offset,
+            meas,
+            leader: Some(&lead),
+            neighbours: &[],
+        });
+        let slot = slot_state(&s.leader.path, offset, OffsetFrame::World, s.vehicle.l, t);
+        let want = computed_torque(&s.vehicle, &meas, &slot.omega_dot);
+        assert!(out.tau.iter().all(|x| x.is_finite()));
+        assert_relative_eq!(out.tau[0], want.x, epsilon = 1e-9);
+        assert_relative_eq!(out.tau[1], want.y, epsilon = 1e-9);
+        for name in ["s_v", "s_w", "e1_v", "e2_v", "switch_v", "eq_v"] {
+            let k = DIAGNOSTICS.iter().position(|n| *n == name).unwrap();
+            assert!(out.diag[k].abs() < 1e-9, "{name} = {}", out.diag[k]);
+        }
+    }
+
+    /// The surface is eq. 5.13 term by term, and u_eq cancels the drift of s: with
+    /// ė2 = u_eq, ṡ = e2 (1 + K₁η₁|e1|^(η₁−1)) + K₂η₂|e2|^(η₂−1) ė2 = 0 (checked by a finite
+    /// difference of s along ė1 = e2, ė2 = u_eq).
+    #[test]
+    fn equivalent_part_holds_s_constant() {
+        let g = Gains::default();
+        let (k1, k2, a1, a2) = (g.k1[0], g.k2[0], g.eta1, g.eta2);
+        let (e1, e2) = (0.12, -0.07);
+        assert_relative_eq!(
+            surface(e1, e2, k1, k2, a1, a2),
+            e1 + k1 * e1.abs().powf(a1) + k2 * -(e2.abs().powf(a2)),
+            epsilon = 1e-15
+        );
+        let h = 1e-7;
+        let u = equivalent(e1, e2, k1, k2, a1, a2);
+        let ds = (surface(e1 + e2 * h, e2 + u * h, k1, k2, a1, a2)
+            - surface(e1, e2, k1, k2, a1, a2))
+            / h;
+        assert!(ds.abs() < 1e-5, "ṡ = {ds}");
+    }
+
+    /// Eq. 5.17: σ̇ = μ(|s| − κσ) has the fixed point |s|/κ; one step is the exact solution of
+    /// the ODE with s held; the dead zone moves the fixed point to (|s| − s₀)/κ; κ = 0 integrates.
+    #[test]
+    fn adaptive_law_fixed_point_is_s_over_kappa() {
+        let (mu, kappa, dt) = (2.5, 0.002, 0.001);
+        let s = 0.004;
+        let mut sigma = 0.0;
+        let mut t = 0.0;
+        while t < 5000.0 {
+            sigma = adapt(sigma, s, mu, kappa, 0.0, dt);
+            t += dt;
+        }
+        assert_relative_eq!(sigma, s / kappa, max_relative = 1e-9);
+        // A fixed point stays put, from either side it is approached monotonically.
+        assert_relative_eq!(
+            adapt(s / kappa, s, mu, kappa, 0.0, dt),
+            s / kappa,
+            max_relative = 1e-12
+        );
+        assert!(adapt(3.0, s, mu, kappa, 0.0, dt) < 3.0 && adapt(1.0, s, mu, kappa, 0.0, dt) > 1.0);
+        // Exact over a long step: σ(T) = σ* + (σ₀ − σ*) e^(−μκT).
+        let big = 100.0;
+        assert_relative_eq!(
+            adapt(0.5, s, mu, kappa, 0.0, big),
+            2.0 + (0.5 - 2.0) * (-mu * kappa * big).exp(),
+            epsilon = 1e-12
+        );
+        // Dead zone s₀: fixed point (|s| − s₀)/κ, and below s₀ σ only leaks.
+        let mut sigma = 0.0;
+        for _ in 0..2_000_000 {
+            sigma = adapt(sigma, 0.006, mu, 0.02, 0.002, dt);
+        }
+        assert_relative_eq!(sigma, 0.004 / 0.02, max_relative = 1e-6);
+        assert!(adapt(0.2, 0.001, mu, 0.02, 0.002, dt) < 0.2);
+        assert_eq!(adapt(0.0, 0.001, mu, 0.02, 0.002, dt), 0.0);
+        // κ = 0: a pure integrator of |s|.
+        assert_relative_eq!(
+            adapt(0.1, 0.01, mu, 0.0, 0.0, 0.5),
+            0.1 + mu * 0.01 * 0.5,
+            epsilon = 1e-15
+        );
+    }
+
+    /// Eq. 5.18: −2σ sign s where σ|s| ≥ χ, −2σ² s/χ inside; the two meet at σ|s| = χ, the term
+    /// is odd, bounded by 2σ, and 0 without gain.
+    #[test]
+    fn smoothing_switches_at_chi() {
+        let (sigma, chi) = (0.4, 0.0035);
+        let edge = chi / sigma;
+        for s in [edge, 1.0001 * edge, 0.01, 3.0] {
+            assert_eq!(switching(sigma, s, chi), -2.0 * sigma);
+            assert_eq!(switching(sigma, -s, chi), 2.0 * sigma);
+        }
+        for s in [0.9999 * edge, 0.5 * edge, 1e-6, 0.0] {
+            assert_relative_eq!(
+                switching(sigma, s, chi),
+                -2.0 * sigma * sigma * s / chi,
+                epsilon = 1e-15
+            );
+            assert_relative_eq!(
+                switching(sigma, -s, chi),
+                2.0 * sigma * sigma * s / chi,
+                epsilon = 1e-15
+            );
+        }
+        // Continuous at the switch: just inside and just outside agree to the step.
+        let (inside, outside) = (
+            switching(sigma, edge * (1.0 - 1e-9), chi),
+            switching(sigma, edge * (1.0 + 1e-9), chi),
+        );
+        assert_relative_eq!(inside, outside, epsilon = 1e-8);
+        for k in 0..200 {
+            let s = -0.02 + 0.0002 * k as f64;
+            assert!(switching(sigma, s, chi).abs() <= 2.0 * sigma + 1e-15);
+        }
+        assert_eq!(switching(0.0, 0.3, chi), 0.0);
+        // The switch sits at χ in σ|s|, whatever σ: the layer narrows as σ grows.
+        for sigma in [0.05, 0.3, 2.0] {
+            let s = 0.999 * chi / sigma;
+            assert!(switching(sigma, s, chi).abs() < 2.0 * sigma);
+            assert_eq!(switching(sigma, chi / sigma, chi).abs(), 2.0 * sigma);
+        }
+    }
+
+    /// σ adapts under the law and stays put under `control.baseline`, and the projection caps it.
+    #[test]
+    fn baseline_gain_is_constant_and_the_adaptive_one_moves() {
+        let s = scenario("[control.gains]\nsigma_max = [0.3, 5.0]\n");
+        let mut base = s.clone();
+        base.control.baseline = true;
+        let (t, offset) = (1.0, [0.0, 0.5]);
+        let mut meas = on_slot(&s, offset, t);
+        meas.x -= 0.2; // 20 cm behind the slot
+        let lead = leader();
+        let input = Input {
+            t,
+            dt: 0.001,
+            me: 1,
+            offset,
+            meas,
+            leader: Some(&lead),
+            neighbours: &[],
+        };
+        let mut adaptive = Aftcc::new(&s, 1).unwrap();
+        let mut constant = Aftcc::new(&base, 1).unwrap();
+        assert_eq!(adaptive.sigma(), Vector2::zeros());
+        assert_eq!(
+            constant.sigma(),
+            Vector2::from(Gains::default().sigma_baseline)
+        );
+        for _ in 0..2000 {
+            adaptive.step(&input);
+            constant.step(&input);
+        }
+        assert_eq!(
+            constant.sigma(),
+            Vector2::from(Gains::default().sigma_baseline)
+        );
+        assert_relative_eq!(adaptive.sigma().x, 0.3, epsilon = 1e-12);
+        adaptive.reset();
+        assert_eq!(adaptive.sigma(), Vector2::zeros());
+    }
+
+    /// Step 1: a neighbour that sits on its slot, heard through a fading channel with δ drawn
+    /// around δ*: unfiltered it is δ/δ* × its state (eq. 5.8, 11 % noise); filtered its slot
+    /// error shrinks to a few per cent of that, and is exactly 0 when δ = δ*.
+    #[test]
+    fn faded_neighbour_is_low_passed_around_its_slot() {
+        let s = scenario("");
+        let (offset1, offset2) = ([0.0, 0.5], [0.0, -0.5]);
+        let dt = 0.001;
+        let run = |tf: f64, spread: f64| {
+            let gains = Gains {
+                neighbour_filter_s: tf,
+                ..Gains::default()
+            };
+            let mut law = Aftcc::with_gains(2, gains, &s);
+            let mut worst: f64 = 0.0;
+            let mut rng = 12345u64;
+            for k in 0..3000u64 {
+                let t = 2.0 + k as f64 * dt;
+                let m1 = on_slot(&s, offset1, t - dt);
+                rng = rng
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let u = ((rng >> 11) as f64 / (1u64 << 53) as f64) - 0.5;
+                let delta = 0.45 + spread * u;
+                let b = Broadcast {
+                    x: delta * m1.x,
+                    y: delta * m1.y,
+                    phi: delta * m1.phi,
+                    psi: m1.psi,
+                    v: delta * m1.v,
+                    w: delta * m1.w,
+                    vel: [delta * m1.v * m1.phi.cos(), delta * m1.v * m1.phi.sin()],
+                    health: 1.0,
+                    ..Default::default()
+                };
+                let nb = [Neighbour {
+                    id: 1,
+                    weight: 1.0,
+                    state: b,
+                    delta_mean: 0.45,
+                    fresh: true,
+                    offset: offset1,
+                }];
+                let input = Input {
+                    t,
+                    dt,
+                    me: 2,
+                    offset: offset2,
+                    meas: on_slot(&s, offset2, t),
+                    leader: None,
+                    neighbours: &nb,
+                };
+                let heard = law.filtered(&input);
+                assert_eq!(heard[0].delta_mean, if tf > 0.0 { 1.0 } else { 0.45 });
+                let seen = consensus::unfade(&heard[0].state, heard[0].delta_mean);
+                if k > 2000 {
+                    let truth = on_slot(&s, offset1, t - dt);
+                    worst = worst.max((seen.x - truth.x).hypot(seen.y - truth.y));
+                }
+            }
+            worst
+        };
+        // δ = δ* exactly: the rebuilt neighbour is its true state.
+        assert!(run(0.25, 0.0) < 1e-9);
+        // δ uniform in 0.45 ± 0.05 (σ ≈ 0.029, 6.4 % of δ*), the neighbour about 1.5 m from the
+        // origin: raw it is up to 0.17 m off (measured), filtered within 8 mm.
+        let raw = run(0.0, 0.1);
+        let filtered = run(0.25, 0.1);
+        assert!(raw > 0.1, "raw {raw}");
+        assert!(
+            filtered < 0.02 && filtered < raw / 10.0,
+            "filtered {filtered}, raw {raw}"
+        );
+    }
+
+    /// `[control.gains]` of `aftcc`: unknown keys and singular exponents are refused by name.
+    #[test]
+    fn singular_exponents_are_refused() {
+        let s = scenario("[control.gains]\neta2 = 2.0\n");
+        match crate::control::validate(&s) {
+            Err(GainsError::Invalid { key, .. }) => assert_eq!(key, "eta2"),
+            other => panic!("{other:?}"),
+        }
+        let s = scenario("[control.gains]\neta1 = 0.7\n");
+        assert!(
+            matches!(crate::control::validate(&s), Err(GainsError::Invalid { key, .. }) if key == "eta1")
+        );
+        let s = scenario("[control.gains]\nxi = 0.0035\n");
+        assert!(
+            matches!(crate::control::validate(&s), Err(GainsError::UnknownKey { key, .. }) if key == "xi")
+        );
+        // The printed κ over a short run warns, naming the key; the scenario's setting does not.
+        let w = crate::control::validate(&scenario("")).unwrap();
+        assert!(w.iter().any(|w| w.starts_with("kappa[0]")), "{w:?}");
+        let w = crate::control::validate(&scenario(
+            "[control.gains]\nkappa = [0.02, 0.02]\nsigma_max = [0.5, 20.0]\n",
+        ))
+        .unwrap();
+        assert!(!w.iter().any(|w| w.starts_with("kappa")), "{w:?}");
+        assert!(crate::control::build(&s, LEADER).is_ok()); // the leader does not run it
+        assert!(matches!(
+            Aftcc::new(&scenario(""), 9),
+            Err(GainsError::NoSuchVehicle { .. })
+        ));
+    }
+}
