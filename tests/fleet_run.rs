@@ -29,10 +29,10 @@ fn roles_of(pid: u32) -> BTreeSet<String> {
         let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).to_string()).collect();
         if args.iter().any(|a| a.starts_with(&prefix)) && args.len() > 1 {
             let mut role = args[1].clone();
-            if role == "agent" {
-                if let Some(i) = args.iter().position(|a| a == "--vehicle") {
-                    role = format!("agent {}", args[i + 1]);
-                }
+            if role == "agent"
+                && let Some(i) = args.iter().position(|a| a == "--vehicle")
+            {
+                role = format!("agent {}", args[i + 1]);
             }
             roles.insert(role);
         }

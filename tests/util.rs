@@ -40,8 +40,7 @@ impl Drop for TempDir {
 
 /// Run `fleet ARGS` in `dir` and wait for it.
 pub fn fleet(dir: &Path, args: &[&str]) -> Output {
-    let out = Command::new(bin()).args(args).current_dir(dir).output().expect("spawn fleet");
-    out
+    Command::new(bin()).args(args).current_dir(dir).output().expect("spawn fleet")
 }
 
 /// Describe an output for a failure message: the command, status, stdout, stderr.

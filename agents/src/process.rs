@@ -62,6 +62,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let ticks = s.ticks();
     let link_wait = Duration::from_secs_f64(s.timing.deadline_ms / 1000.0);
     let mut newest_links: Option<u64> = None;
+    let mut held: Vec<(u64, Vec<plant::bus::LinkSample>)> = Vec::new();
     let mut k = 0u64;
     let mut last_tick = Instant::now();
     while k < ticks {
@@ -98,11 +99,23 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         // use older neighbour data than the same seed used last time; so wait for them, polling
         // (this only happens under back-pressure), at most one deadline.
         let since = Instant::now();
+        // IMPORTANT: the channel does not wait for a car that sends on no link, so Links(k) can
+        // be here before that car steps tick k; hold such slices back to the next tick (using them
+        // now would make the run depend on timing, and `Agent::hear` would mark them stale).
+        let (now, later): (Vec<_>, Vec<_>) = held.drain(..).partition(|(t, _)| *t < k);
+        held = later;
+        for (t, l) in now {
+            agent.hear(t, &l);
+        }
         loop {
             while let Some(sample) = links.receive().map_err(|e| ice_err(&name, "receive", e))? {
                 let tick = sample.user_header().tick;
                 newest_links = Some(newest_links.map_or(tick, |n: u64| n.max(tick)));
-                agent.hear(tick, sample.payload());
+                if tick >= k {
+                    held.push((tick, sample.payload().to_vec()));
+                } else {
+                    agent.hear(tick, sample.payload());
+                }
             }
             if k == 0 || newest_links.is_some_and(|n| n + 1 >= k) || since.elapsed() >= link_wait {
                 break;

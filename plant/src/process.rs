@@ -107,6 +107,15 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     // Senders whose output of this tick the channel heard.
     let mut heard = vec![false; slots];
     let mut dead = vec![false; slots];
+    // Agents that send on some link: the channel reports whether it heard them. One that sends on
+    // none (a sink of the graph, e.g. chapter 5's F2 and F3) is never "heard", so it must be
+    // waited for like any other, or its command is dropped whenever it arrives after the links.
+    let mut sends = vec![false; slots];
+    for (from, _) in s.links() {
+        if let Some(x) = sends.get_mut(from as usize) {
+            *x = true;
+        }
+    }
     for k in 0..ticks {
         let t = sim.t();
         if opts.realtime {
@@ -166,7 +175,9 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             // or once it has given up on a silent one. IMPORTANT: an output the channel heard may
             // still be on its way here — a publisher blocked by the recorder's back-pressure
             // delivers to one subscriber after another — so wait for every sender it heard.
-            if links_done && got.iter().zip(&heard).all(|(g, h)| *g || !*h) {
+            // A car already known silent (missed an earlier deadline, or dead) is not waited for.
+            let settled = (0..slots).all(|i| got[i] || (sends[i] && !heard[i]) || silent[i]);
+            if links_done && settled {
                 break;
             }
             let now = Instant::now();

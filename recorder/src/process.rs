@@ -363,12 +363,10 @@ impl Subs {
         loop {
             let (truth, agents, links) = c.room(ahead);
             let before = n;
-            if truth {
-                if let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
-                    let h = *s.user_header();
-                    c.add_truth(h.tick, h.t, s.payload());
-                    n += 1;
-                }
+            if truth && let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
+                let h = *s.user_header();
+                c.add_truth(h.tick, h.t, s.payload());
+                n += 1;
             }
             if agents {
                 for _ in 0..self.agents_per_tick {
@@ -377,12 +375,10 @@ impl Subs {
                     n += 1;
                 }
             }
-            if links {
-                if let Some(s) = self.links.receive().map_err(recv_err("links"))? {
-                    let h = *s.user_header();
-                    c.add_links(h.tick, h.t, s.payload());
-                    n += 1;
-                }
+            if links && let Some(s) = self.links.receive().map_err(recv_err("links"))? {
+                let h = *s.user_header();
+                c.add_links(h.tick, h.t, s.payload());
+                n += 1;
             }
             if n == before {
                 break;

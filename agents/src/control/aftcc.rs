@@ -16,7 +16,9 @@
 //!    1 < η₂ < 2 and η₁ > η₂ ([`surface`]).
 //! 4. **Adaptive switching gain** (eq. 5.17), per channel: σ̇ = μ (|s| − κσ), integrated exactly
 //!    over the control period with s held ([`adapt`]); optionally with a dead zone s₀,
-//!    σ̇ = μ (max(|s| − s₀, 0) − κσ). Its fixed point is (|s| − s₀)/κ.
+//!    σ̇ = μ (max(|s| − s₀, 0) − κσ), and projected onto [0, σ_max]. Its fixed point is
+//!    (|s| − s₀)/κ. The defaults are the print (κ = 0.002, no dead zone, no cap); the chapter 5
+//!    scenarios use κ = 0.02 and σ_max = 0.5 m/s² (the study is in `docs/aftcc.md`).
 //! 5. **Smoothed switching term** (eq. 5.18): ν = −2σ sign(s) where σ|s| ≥ χ, −2σ² s/χ inside
 //!    the boundary layer |s| < χ/σ ([`switching`]; the printed inner branch −2σ s/χ is not
 //!    continuous at σ|s| = χ, and not of the outer branch's units).

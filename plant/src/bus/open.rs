@@ -217,10 +217,10 @@ impl Bus {
         use iceoryx2::node::{NodeState, NodeView};
         let mut dead = Vec::new();
         let _ = Node::<Ipc>::list(self.node.config(), |state| {
-            if let NodeState::Dead(view) = state {
-                if let Some(d) = view.details() {
-                    dead.push(d.name().to_string());
-                }
+            if let NodeState::Dead(view) = state
+                && let Some(d) = view.details()
+            {
+                dead.push(d.name().to_string());
             }
             CallbackProgression::Continue
         });
