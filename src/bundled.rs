@@ -5,13 +5,31 @@ use std::path::{Path, PathBuf};
 
 /// (name, TOML text).
 pub const SCENARIOS: &[(&str, &str)] = &[
-    ("ch3-formation", include_str!("../scenarios/ch3-formation.toml")),
-    ("ch3-partial-fault", include_str!("../scenarios/ch3-partial-fault.toml")),
-    ("ch3-severe-fault", include_str!("../scenarios/ch3-severe-fault.toml")),
-    ("ch3-reassignment", include_str!("../scenarios/ch3-reassignment.toml")),
+    (
+        "ch3-formation",
+        include_str!("../scenarios/ch3-formation.toml"),
+    ),
+    (
+        "ch3-partial-fault",
+        include_str!("../scenarios/ch3-partial-fault.toml"),
+    ),
+    (
+        "ch3-severe-fault",
+        include_str!("../scenarios/ch3-severe-fault.toml"),
+    ),
+    (
+        "ch3-reassignment",
+        include_str!("../scenarios/ch3-reassignment.toml"),
+    ),
     ("ch4-fading", include_str!("../scenarios/ch4-fading.toml")),
-    ("ch4-fading-faults", include_str!("../scenarios/ch4-fading-faults.toml")),
-    ("ch5-fading-disturbance", include_str!("../scenarios/ch5-fading-disturbance.toml")),
+    (
+        "ch4-fading-faults",
+        include_str!("../scenarios/ch4-fading-faults.toml"),
+    ),
+    (
+        "ch5-fading-disturbance",
+        include_str!("../scenarios/ch5-fading-disturbance.toml"),
+    ),
     ("ch5-figure8", include_str!("../scenarios/ch5-figure8.toml")),
 ];
 
@@ -30,19 +48,31 @@ pub struct Source {
 pub fn resolve(arg: &str) -> Result<Source, plant::ScenarioError> {
     let path = Path::new(arg);
     if path.exists() || arg.contains('/') || arg.ends_with(".toml") {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| plant::ScenarioError::Read { path: path.into(), source })?;
-        return Ok(Source { text, path: path.into() });
+        let text = std::fs::read_to_string(path).map_err(|source| plant::ScenarioError::Read {
+            path: path.into(),
+            source,
+        })?;
+        return Ok(Source {
+            text,
+            path: path.into(),
+        });
     }
     match SCENARIOS.iter().find(|(n, _)| *n == arg) {
-        Some((n, text)) => Ok(Source { text: text.to_string(), path: PathBuf::from(format!("scenarios/{n}.toml")) }),
+        Some((n, text)) => Ok(Source {
+            text: text.to_string(),
+            path: PathBuf::from(format!("scenarios/{n}.toml")),
+        }),
         None => Err(plant::ScenarioError::Read {
             path: path.into(),
             source: std::io::Error::new(
                 std::io::ErrorKind::NotFound,
                 format!(
                     "no such file, and no bundled scenario of that name (bundled: {})",
-                    SCENARIOS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                    SCENARIOS
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             ),
         }),

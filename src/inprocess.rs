@@ -55,17 +55,28 @@ impl Summary {
 }
 
 /// Run scenario `s` to its end in this process, calling `observe` after every tick.
-pub fn simulate(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summary, agents::error::GainsError> {
+pub fn simulate(
+    s: &Scenario,
+    mut observe: impl FnMut(&TickView),
+) -> Result<Summary, agents::error::GainsError> {
     let n = s.n_followers();
     let mut sim = Sim::new(s);
-    let mut agents: Vec<Agent> = s.vehicle_ids().into_iter().map(|id| Agent::new(s, id)).collect::<Result<_, _>>()?;
+    let mut agents: Vec<Agent> = s
+        .vehicle_ids()
+        .into_iter()
+        .map(|id| Agent::new(s, id))
+        .collect::<Result<_, _>>()?;
     let schedule = Schedule::new(s);
     let links = s.links();
     let mut outputs = vec![AgentOutput::default(); n + 1];
     let mut samples = Vec::with_capacity(links.len());
     let mut events = Vec::new();
     let mut assignments = Vec::new();
-    let mut summary = Summary { sq_error: vec![0.0; n], min_separation: f64::INFINITY, ..Default::default() };
+    let mut summary = Summary {
+        sq_error: vec![0.0; n],
+        min_separation: f64::INFINITY,
+        ..Default::default()
+    };
     let period = s.timing.control_period_s;
     for k in 0..s.ticks() {
         let t = k as f64 * period;
@@ -76,13 +87,27 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             let (out, ev, assignment) = agent.step(k, meas[id]);
             assignments.extend(assignment);
             if sim.simulated(id as u32) {
-                sim.set_command(id as u32, out.tau, out.motors_on != 0 && out.tau.iter().all(|x| x.is_finite()));
+                sim.set_command(
+                    id as u32,
+                    out.tau,
+                    out.motors_on != 0 && out.tau.iter().all(|x| x.is_finite()),
+                );
             }
             outputs[id] = out;
             events.extend(ev);
         }
         samples.clear();
-        samples.extend(links.iter().map(|&(from, to)| fade(s.seed, &schedule, from, to, k, t, &outputs[from as usize].state)));
+        samples.extend(links.iter().map(|&(from, to)| {
+            fade(
+                s.seed,
+                &schedule,
+                from,
+                to,
+                k,
+                t,
+                &outputs[from as usize].state,
+            )
+        }));
         for agent in agents.iter_mut() {
             agent.hear(k, &samples);
         }
@@ -94,14 +119,25 @@ pub fn simulate(s: &Scenario, mut observe: impl FnMut(&TickView)) -> Result<Summ
             }
             summary.samples += 1;
         }
-        let cars: Vec<&TruthState> = truth.iter().filter(|c| c.flags & truth_flags::SIMULATED != 0).collect();
+        let cars: Vec<&TruthState> = truth
+            .iter()
+            .filter(|c| c.flags & truth_flags::SIMULATED != 0)
+            .collect();
         for (i, a) in cars.iter().enumerate() {
             for b in &cars[i + 1..] {
                 summary.min_separation = summary.min_separation.min((a.x - b.x).hypot(a.y - b.y));
             }
         }
         events.extend(sim.step());
-        observe(&TickView { tick: k, t, truth: &truth, outputs: &outputs, links: &samples, events: &events, assignments: &assignments });
+        observe(&TickView {
+            tick: k,
+            t,
+            truth: &truth,
+            outputs: &outputs,
+            links: &samples,
+            events: &events,
+            assignments: &assignments,
+        });
         summary.events.extend(events.iter().copied());
         summary.assignments.extend(assignments.iter().copied());
         summary.ticks = k + 1;

@@ -57,7 +57,12 @@ pub fn new_prefix() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
-    format!("fleet{}x{:x}x{}_", std::process::id(), nanos, COUNTER.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "fleet{}x{:x}x{}_",
+        std::process::id(),
+        nanos,
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 /// Remove everything iceoryx2 left for this prefix: `/dev/shm/<prefix>*` and the files under its
@@ -69,13 +74,19 @@ pub fn cleanup_shm(prefix: &str) -> usize {
         dirs.push(PathBuf::from(config.global.root_path().to_string()));
     }
     while let Some(dir) = dirs.pop() {
-        let Ok(entries) = fs::read_dir(&dir) else { continue };
+        let Ok(entries) = fs::read_dir(&dir) else {
+            continue;
+        };
         for e in entries.flatten() {
             let path = e.path();
             let name = e.file_name().to_string_lossy().to_string();
             let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
             if name.starts_with(prefix) {
-                let ok = if is_dir { fs::remove_dir_all(&path).is_ok() } else { fs::remove_file(&path).is_ok() };
+                let ok = if is_dir {
+                    fs::remove_dir_all(&path).is_ok()
+                } else {
+                    fs::remove_file(&path).is_ok()
+                };
                 removed += ok as usize;
             } else if is_dir && !dir.starts_with("/dev/shm") {
                 dirs.push(path);
@@ -123,7 +134,14 @@ impl Proc {
         // SAFETY: an all-zero rusage is a valid value for wait4 to fill in.
         let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
         // SAFETY: wait4 on our own child's pid, non-blocking; the pointers are valid locals.
-        let r = unsafe { libc::wait4(self.child.id() as i32, &mut status, libc::WNOHANG, &mut usage) };
+        let r = unsafe {
+            libc::wait4(
+                self.child.id() as i32,
+                &mut status,
+                libc::WNOHANG,
+                &mut usage,
+            )
+        };
         if r <= 0 {
             return false;
         }
@@ -140,7 +158,9 @@ impl Proc {
     }
 
     fn stderr_tail(&self) -> String {
-        let Ok(mut f) = fs::File::open(&self.stderr) else { return String::new() };
+        let Ok(mut f) = fs::File::open(&self.stderr) else {
+            return String::new();
+        };
         let len = f.metadata().map(|m| m.len()).unwrap_or(0);
         let _ = f.seek(SeekFrom::Start(len.saturating_sub(2000)));
         let mut s = String::new();
@@ -176,7 +196,8 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
         s.timing.deadline_ms = (10_000.0 * s.timing.control_period_s).max(10.0);
     }
     let s = &s;
-    fs::write(&scenario_file, serde_json::to_vec_pretty(s)?).context("writing the resolved scenario")?;
+    fs::write(&scenario_file, serde_json::to_vec_pretty(s)?)
+        .context("writing the resolved scenario")?;
     let result = supervise(s, out, opts, &prefix, &run_dir, &scenario_file);
     cleanup_shm(&prefix);
     if !opts.keep_run_dir {
@@ -185,7 +206,15 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
     result
 }
 
-fn spawn(exe: &Path, role: &str, extra: &[String], prefix: &str, scenario_file: &Path, run_dir: &Path, label: &str) -> Result<Proc> {
+fn spawn(
+    exe: &Path,
+    role: &str,
+    extra: &[String],
+    prefix: &str,
+    scenario_file: &Path,
+    run_dir: &Path,
+    label: &str,
+) -> Result<Proc> {
     let stderr = run_dir.join(format!("{}.stderr", label.replace(' ', "-")));
     let err_file = fs::File::create(&stderr)?;
     let mut cmd = Command::new(exe);
@@ -199,27 +228,76 @@ fn spawn(exe: &Path, role: &str, extra: &[String], prefix: &str, scenario_file: 
         .stdout(Stdio::null())
         .stderr(err_file);
     let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
-    Ok(Proc { name: label.into(), child, stderr, status: None, max_rss_kib: 0 })
+    Ok(Proc {
+        name: label.into(),
+        child,
+        stderr,
+        status: None,
+        max_rss_kib: 0,
+    })
 }
 
-fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_dir: &Path, scenario_file: &Path) -> Result<Finished> {
+fn supervise(
+    s: &Scenario,
+    out: &Path,
+    opts: &LaunchOptions,
+    prefix: &str,
+    run_dir: &Path,
+    scenario_file: &Path,
+) -> Result<Finished> {
     let exe = std::env::current_exe().context("locating the fleet binary")?;
     let start = Instant::now();
     let mut procs = Vec::new();
     let out_s = out.to_string_lossy().to_string();
-    procs.push(spawn(&exe, "recorder", &["--out".into(), out_s], prefix, scenario_file, run_dir, "recorder")?);
-    procs.push(spawn(&exe, "channel", &[], prefix, scenario_file, run_dir, "channel")?);
+    procs.push(spawn(
+        &exe,
+        "recorder",
+        &["--out".into(), out_s],
+        prefix,
+        scenario_file,
+        run_dir,
+        "recorder",
+    )?);
+    procs.push(spawn(
+        &exe,
+        "channel",
+        &[],
+        prefix,
+        scenario_file,
+        run_dir,
+        "channel",
+    )?);
     let ids: Vec<VehicleId> = s.vehicle_ids();
     for &id in &ids {
         let name = vehicle_name(id);
-        let label = if id == LEADER { "agent L".to_string() } else { format!("agent {name}") };
-        procs.push(spawn(&exe, "agent", &["--vehicle".into(), name], prefix, scenario_file, run_dir, &label)?);
+        let label = if id == LEADER {
+            "agent L".to_string()
+        } else {
+            format!("agent {name}")
+        };
+        procs.push(spawn(
+            &exe,
+            "agent",
+            &["--vehicle".into(), name],
+            prefix,
+            scenario_file,
+            run_dir,
+            &label,
+        )?);
     }
     let mut plant_extra = Vec::new();
     if opts.realtime {
         plant_extra.push("--realtime".to_string());
     }
-    procs.push(spawn(&exe, "plant", &plant_extra, prefix, scenario_file, run_dir, "plant")?);
+    procs.push(spawn(
+        &exe,
+        "plant",
+        &plant_extra,
+        prefix,
+        scenario_file,
+        run_dir,
+        "plant",
+    )?);
 
     let mut failure: Option<String> = None;
     let mut signal: Option<i32> = None;
@@ -239,7 +317,11 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
                     if p.name.starts_with("agent") && plant_done.is_none() {
                         // A dead controller is a fault of the fleet, not of the run: the plant
                         // switches its car off and logs the death; the others carry on.
-                        eprintln!("fleet: warning: {} {} during the run; its car's motors are off", p.name, describe(st));
+                        eprintln!(
+                            "fleet: warning: {} {} during the run; its car's motors are off",
+                            p.name,
+                            describe(st)
+                        );
                         casualties.push(format!("{} {}", p.name, describe(st)));
                     } else if failure.is_none() {
                         failure = Some(format!("{} {}", p.name, describe(st)));
@@ -257,8 +339,15 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
             plant_done = Some(Instant::now());
         }
         if terminating.is_none() && plant_done.is_some_and(|t| t.elapsed() > grace) {
-            let late: Vec<&str> = procs.iter().filter(|p| p.status.is_none()).map(|p| p.name.as_str()).collect();
-            failure = Some(format!("{} did not end within {grace:?} of the plant's last tick", late.join(", ")));
+            let late: Vec<&str> = procs
+                .iter()
+                .filter(|p| p.status.is_none())
+                .map(|p| p.name.as_str())
+                .collect();
+            failure = Some(format!(
+                "{} did not end within {grace:?} of the plant's last tick",
+                late.join(", ")
+            ));
         }
         if terminating.is_none() && (failure.is_some() || signal.is_some()) {
             terminating = Some(Instant::now());
@@ -273,17 +362,35 @@ fn supervise(s: &Scenario, out: &Path, opts: &LaunchOptions, prefix: &str, run_d
         for p in &procs {
             let tail = p.stderr_tail();
             if !tail.trim().is_empty() {
-                eprintln!("--- {} ({}) stderr:\n{}", p.name, p.status.map(describe).unwrap_or_default(), tail.trim_end());
+                eprintln!(
+                    "--- {} ({}) stderr:\n{}",
+                    p.name,
+                    p.status.map(describe).unwrap_or_default(),
+                    tail.trim_end()
+                );
             }
         }
     }
     let wall = start.elapsed();
     let recorder_ok = procs[0].status.is_some_and(|s| s.success());
     if !recorder_ok && failure.is_none() {
-        failure = Some(format!("recorder {}", procs[0].status.map(describe).unwrap_or_default()));
+        failure = Some(format!(
+            "recorder {}",
+            procs[0].status.map(describe).unwrap_or_default()
+        ));
     }
-    let peak_rss_kib = procs.iter().map(|p| (p.name.clone(), p.max_rss_kib)).collect();
-    Ok(Finished { log: out.to_path_buf(), wall, failure, signal, peak_rss_kib, casualties })
+    let peak_rss_kib = procs
+        .iter()
+        .map(|p| (p.name.clone(), p.max_rss_kib))
+        .collect();
+    Ok(Finished {
+        log: out.to_path_buf(),
+        wall,
+        failure,
+        signal,
+        peak_rss_kib,
+        casualties,
+    })
 }
 
 fn describe(st: ExitStatus) -> String {
@@ -300,7 +407,14 @@ fn describe(st: ExitStatus) -> String {
 pub fn outcome(f: &Finished) -> Result<()> {
     if let Some(sig) = f.signal {
         let code = 128 + sig;
-        return Err(ExitWith(code, format!("interrupted by signal {sig}; log finished at {}", f.log.display())).into());
+        return Err(ExitWith(
+            code,
+            format!(
+                "interrupted by signal {sig}; log finished at {}",
+                f.log.display()
+            ),
+        )
+        .into());
     }
     if let Some(why) = &f.failure {
         bail!("run failed: {why} (log: {})", f.log.display());

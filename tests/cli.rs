@@ -29,7 +29,11 @@ fn check_fails(name: &str, text: Option<&str>, must_mention: &[&str]) {
         assert_eq!(out.status.code(), Some(2), "{}", describe(&args, &out));
         assert!(!err.contains("panicked"), "{}", describe(&args, &out));
         for m in must_mention {
-            assert!(err.contains(m), "stderr should mention {m:?}:\n{}", describe(&args, &out));
+            assert!(
+                err.contains(m),
+                "stderr should mention {m:?}:\n{}",
+                describe(&args, &out)
+            );
         }
     }
 }
@@ -62,7 +66,11 @@ fn wrong_type_names_the_key_and_line() {
 #[test]
 fn unknown_key_is_refused() {
     let text = GOOD.replace("duration_s = 1.0", "duration_s = 1.0\nduraton = 3");
-    check_fails("unknown", Some(&text), &["s.toml:4:", "unknown field `duraton`"]);
+    check_fails(
+        "unknown",
+        Some(&text),
+        &["s.toml:4:", "unknown field `duraton`"],
+    );
 }
 
 #[test]

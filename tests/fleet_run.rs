@@ -4,7 +4,9 @@ use std::collections::BTreeSet;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::util::{TempDir, bin, describe, fleet_ok, messages, python_validate, report, shm_entries};
+use crate::util::{
+    TempDir, bin, describe, fleet_ok, messages, python_validate, report, shm_entries,
+};
 
 /// The topics every run's log must hold.
 const TOPICS: &[&str] = &[
@@ -25,8 +27,13 @@ fn roles_of(pid: u32) -> BTreeSet<String> {
     let prefix = format!("fleet{pid}x");
     let mut roles = BTreeSet::new();
     for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).to_string()).collect();
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|&b| b == 0)
+            .map(|a| String::from_utf8_lossy(a).to_string())
+            .collect();
         if args.iter().any(|a| a.starts_with(&prefix)) && args.len() > 1 {
             let mut role = args[1].clone();
             if role == "agent"
@@ -60,43 +67,85 @@ fn default_run_is_a_fleet_of_processes_with_a_valid_log() {
     }
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", describe(&["run"], &out));
-    let want: BTreeSet<String> =
-        ["plant", "channel", "recorder", "agent L", "agent 1", "agent 2"].iter().map(|s| s.to_string()).collect();
+    let want: BTreeSet<String> = [
+        "plant", "channel", "recorder", "agent L", "agent 1", "agent 2",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     assert_eq!(seen, want, "processes seen during the run");
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("default.mcap"), "prints the log's path:\n{stdout}");
-    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+    assert!(
+        stdout.contains("default.mcap"),
+        "prints the log's path:\n{stdout}"
+    );
+    assert!(
+        shm_entries(&format!("fleet{pid}x")).is_empty(),
+        "shared memory left behind"
+    );
 
     let log = dir.path("default.mcap");
     let counts = python_validate(&log);
     for t in TOPICS {
-        assert!(counts["topics"][*t].as_u64().unwrap_or(0) > 0, "topic {t} missing: {counts}");
+        assert!(
+            counts["topics"][*t].as_u64().unwrap_or(0) > 0,
+            "topic {t} missing: {counts}"
+        );
     }
 
     // The report: its fields, and its numbers agree with the log.
     let r = report(&dir.0, &log);
-    for key in ["scenario", "seed", "duration_s", "ticks", "vehicles", "min_separation_m", "faults", "messages", "dropped_messages"] {
+    for key in [
+        "scenario",
+        "seed",
+        "duration_s",
+        "ticks",
+        "vehicles",
+        "min_separation_m",
+        "faults",
+        "messages",
+        "dropped_messages",
+    ] {
         assert!(r.get(key).is_some(), "report lacks {key}: {r}");
     }
     assert_eq!(r["ticks"].as_u64(), Some(30_000));
     assert_eq!(r["dropped_messages"].as_u64(), Some(0));
     for v in r["vehicles"].as_array().unwrap() {
-        for key in ["id", "role", "excluded", "excluded_at_s", "rms_error_m", "max_error_m", "final_error_m"] {
+        for key in [
+            "id",
+            "role",
+            "excluded",
+            "excluded_at_s",
+            "rms_error_m",
+            "max_error_m",
+            "final_error_m",
+        ] {
             assert!(v.get(key).is_some(), "vehicle entry lacks {key}: {v}");
         }
         if v["role"] == "follower" {
             let rms = v["rms_error_m"].as_f64().unwrap();
-            assert!(rms < 0.05, "follower {} RMS error after 10 s is {rms} m", v["id"]);
+            assert!(
+                rms < 0.05,
+                "follower {} RMS error after 10 s is {rms} m",
+                v["id"]
+            );
         }
     }
     assert!(r["min_separation_m"].as_f64().unwrap() > 0.3);
     for (topic, n) in r["messages"].as_object().unwrap() {
-        assert_eq!(counts["topics"][topic].as_u64(), n.as_u64(), "count of {topic}");
+        assert_eq!(
+            counts["topics"][topic].as_u64(),
+            n.as_u64(),
+            "count of {topic}"
+        );
     }
 }
 
 fn short_run(dir: &TempDir, out: &str, seed: &str) -> Vec<(String, u64, Vec<u8>)> {
-    fleet_ok(&dir.0, &["run", "--duration", "2", "--seed", seed, "--out", out]);
+    fleet_ok(
+        &dir.0,
+        &["run", "--duration", "2", "--seed", seed, "--out", out],
+    );
     messages(&dir.path(out))
 }
 
@@ -108,14 +157,26 @@ fn same_seed_same_log_other_seed_differs() {
     let c = short_run(&dir, "c.mcap", "8");
     assert_eq!(a.len(), b.len());
     for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-        assert!(x == y, "message {i} differs: {} @{} vs {} @{}", x.0, x.1, y.0, y.1);
+        assert!(
+            x == y,
+            "message {i} differs: {} @{} vs {} @{}",
+            x.0,
+            x.1,
+            y.0,
+            y.1
+        );
     }
     // Noise is random: the states and the diagnostics must differ with another seed.
     let differs = |topic: &str| {
-        a.iter().zip(&c).any(|(x, y)| x.0 == topic && y.0 == topic && x.2 != y.2)
+        a.iter()
+            .zip(&c)
+            .any(|(x, y)| x.0 == topic && y.0 == topic && x.2 != y.2)
     };
     assert_eq!(a.len(), c.len());
-    assert!(differs("/agents/1/diagnostics"), "seed changes nothing in the controllers' view");
+    assert!(
+        differs("/agents/1/diagnostics"),
+        "seed changes nothing in the controllers' view"
+    );
 }
 
 #[test]
@@ -161,21 +222,36 @@ fn ctrl_c_finishes_the_log_and_removes_shared_memory() {
         .unwrap();
     let pid = child.id();
     std::thread::sleep(Duration::from_secs(3));
-    let status = Command::new("kill").args(["-INT", "--", &format!("-{pid}")]).status().unwrap();
+    let status = Command::new("kill")
+        .args(["-INT", "--", &format!("-{pid}")])
+        .status()
+        .unwrap();
     assert!(status.success());
     let t0 = Instant::now();
     let code = loop {
         if let Some(st) = child.try_wait().unwrap() {
             break st.code();
         }
-        assert!(t0.elapsed() < Duration::from_secs(5), "still running 5 s after Ctrl-C");
+        assert!(
+            t0.elapsed() < Duration::from_secs(5),
+            "still running 5 s after Ctrl-C"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     assert_eq!(code, Some(130), "exit status after SIGINT");
-    assert!(roles_of(pid).is_empty(), "processes left: {:?}", roles_of(pid));
-    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+    assert!(
+        roles_of(pid).is_empty(),
+        "processes left: {:?}",
+        roles_of(pid)
+    );
+    assert!(
+        shm_entries(&format!("fleet{pid}x")).is_empty(),
+        "shared memory left behind"
+    );
     let counts = python_validate(&dir.path("int.mcap"));
-    let states = counts["topics"]["/plant/vehicles/1/state"].as_u64().unwrap_or(0);
+    let states = counts["topics"]["/plant/vehicles/1/state"]
+        .as_u64()
+        .unwrap_or(0);
     // About 3 s at wall-clock pace, 1 kHz.
     assert!(states > 1000 && states < 10_000, "{states} states logged");
 }
@@ -196,31 +272,73 @@ fn a_killed_agent_is_logged_and_the_run_finishes() {
     let victim = loop {
         let found = std::fs::read_dir("/proc").unwrap().flatten().find_map(|e| {
             let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-            let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).to_string()).collect();
+            let args: Vec<String> = cmd
+                .split(|&b| b == 0)
+                .map(|a| String::from_utf8_lossy(a).to_string())
+                .collect();
             let ours = args.iter().any(|a| a.starts_with(&format!("fleet{pid}x")));
             let agent2 = args.windows(2).any(|w| w[0] == "--vehicle" && w[1] == "2");
-            (ours && agent2).then(|| e.file_name().to_string_lossy().parse::<i32>().ok()).flatten()
+            (ours && agent2)
+                .then(|| e.file_name().to_string_lossy().parse::<i32>().ok())
+                .flatten()
         });
         if let Some(p) = found {
             break p;
         }
-        assert!(t0.elapsed() < Duration::from_secs(20), "agent 2 never started");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "agent 2 never started"
+        );
         std::thread::sleep(Duration::from_millis(10));
     };
     std::thread::sleep(Duration::from_millis(500));
-    assert!(Command::new("kill").args(["-KILL", &victim.to_string()]).status().unwrap().success());
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
     let out = child.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", describe(&["run (agent 2 killed)"], &out));
+    assert!(
+        out.status.success(),
+        "{}",
+        describe(&["run (agent 2 killed)"], &out)
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("agent 2 was killed by signal 9"));
-    assert!(roles_of(pid).is_empty(), "processes left: {:?}", roles_of(pid));
-    assert!(shm_entries(&format!("fleet{pid}x")).is_empty(), "shared memory left behind");
+    assert!(
+        roles_of(pid).is_empty(),
+        "processes left: {:?}",
+        roles_of(pid)
+    );
+    assert!(
+        shm_entries(&format!("fleet{pid}x")).is_empty(),
+        "shared memory left behind"
+    );
     python_validate(&dir.path("kill.mcap"));
     let log = recorder::Log::load(&dir.path("kill.mcap")).unwrap();
-    let died: Vec<_> = log.events.iter().filter(|e| e.data.kind == "process_died").collect();
-    assert_eq!(died.len(), 1, "one death logged: {:?}", log.events.iter().map(|e| &e.data.message).collect::<Vec<_>>());
+    let died: Vec<_> = log
+        .events
+        .iter()
+        .filter(|e| e.data.kind == "process_died")
+        .collect();
+    assert_eq!(
+        died.len(),
+        1,
+        "one death logged: {:?}",
+        log.events
+            .iter()
+            .map(|e| &e.data.message)
+            .collect::<Vec<_>>()
+    );
     assert_eq!(died[0].data.vehicle.as_deref(), Some("2"));
     // The run went on to its end; car 2 coasted to a stop with its motors off.
     assert!(log.states["2"].last().unwrap().data.t > 19.9);
     let last = &log.states["2"].last().unwrap().data;
-    assert!(last.v.abs() < 0.05 && !last.alive, "car 2 at the end: v = {}, alive = {}", last.v, last.alive);
+    assert!(
+        last.v.abs() < 0.05 && !last.alive,
+        "car 2 at the end: v = {}, alive = {}",
+        last.v,
+        last.alive
+    );
 }

@@ -33,7 +33,11 @@ fn logged_truth_obeys_the_kinematics_of_eq_2_2() {
             let (xd, yd, phid) = ((c.x - a.x) / h, (c.y - a.y) / h, (c.phi - a.phi) / h);
             // No side slip: ẋ sin φ − ẏ cos φ = 0, and the speed along the heading is v.
             lateral = lateral.max((xd * b.phi.sin() - yd * b.phi.cos()).abs());
-            assert!((xd * b.phi.cos() + yd * b.phi.sin() - b.v).abs() < 1e-3, "speed at t = {}", b.t);
+            assert!(
+                (xd * b.phi.cos() + yd * b.phi.sin() - b.v).abs() < 1e-3,
+                "speed at t = {}",
+                b.t
+            );
             // φ̇ = v tan ψ / L.
             yaw = yaw.max((phid - b.v * b.psi.tan() / l).abs());
         }
@@ -45,14 +49,17 @@ fn logged_truth_obeys_the_kinematics_of_eq_2_2() {
 #[test]
 fn the_in_process_twin_gives_the_same_numbers_as_the_processes() {
     let dir = TempDir::new("twin");
-    let text = std::fs::read_to_string(crate::util::root().join("scenarios/ch3-formation.toml")).unwrap();
+    let text =
+        std::fs::read_to_string(crate::util::root().join("scenarios/ch3-formation.toml")).unwrap();
     let mut s = plant::Scenario::parse(&text, std::path::Path::new("ch3-formation.toml")).unwrap();
     s.duration_s = 12.0;
     let twin = fleet::inprocess::simulate(&s, |_| {}).unwrap();
     fleet_ok(&dir.0, &["run", "--duration", "12", "--out", "twin.mcap"]);
     let log = recorder::Log::load(&dir.path("twin.mcap")).unwrap();
     for id in [1u32, 2] {
-        let from_log = log.rms_error(&id.to_string(), s.expect.settle_s, s.duration_s).expect("errors in the log");
+        let from_log = log
+            .rms_error(&id.to_string(), s.expect.settle_s, s.duration_s)
+            .expect("errors in the log");
         let direct = twin.rms(id);
         assert!(
             (from_log - direct).abs() < 1e-9 + 1e-6 * direct,

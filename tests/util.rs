@@ -40,7 +40,11 @@ impl Drop for TempDir {
 
 /// Run `fleet ARGS` in `dir` and wait for it.
 pub fn fleet(dir: &Path, args: &[&str]) -> Output {
-    Command::new(bin()).args(args).current_dir(dir).output().expect("spawn fleet")
+    Command::new(bin())
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("spawn fleet")
 }
 
 /// Describe an output for a failure message: the command, status, stdout, stderr.
@@ -71,12 +75,15 @@ pub fn shm_entries(prefix: &str) -> Vec<String> {
 }
 
 fn walk(dir: &Path, prefix: &str, v: &mut Vec<String>) {
-    let Ok(rd) = std::fs::read_dir(dir) else { return };
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
         if name.starts_with(prefix) {
             v.push(e.path().display().to_string());
-        } else if e.file_type().map(|t| t.is_dir()).unwrap_or(false) && !dir.starts_with("/dev/shm") {
+        } else if e.file_type().map(|t| t.is_dir()).unwrap_or(false) && !dir.starts_with("/dev/shm")
+        {
             walk(&e.path(), prefix, v);
         }
     }
@@ -98,7 +105,11 @@ pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
 /// JSON summary `{topic: count}` plus `"_summary": bool`.
 pub fn python_validate(path: &Path) -> serde_json::Value {
     let script = root().join("recorder/tests/validate_mcap.py");
-    let out = Command::new("python3").arg(&script).arg(path).output().expect("python3");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(path)
+        .output()
+        .expect("python3");
     assert!(
         out.status.success(),
         "python mcap reader failed on {}:\n{}\n{}",

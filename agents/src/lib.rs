@@ -60,7 +60,7 @@ pub mod control;
 pub mod error;
 pub mod observer;
 pub mod process;
-pub mod runtime;
 pub mod reference;
+pub mod runtime;
 
 pub use error::GainsError;

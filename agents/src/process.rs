@@ -45,7 +45,10 @@ pub const PLANT_TIMEOUT: Duration = Duration::from_secs(90);
 /// Run the controller of vehicle `me` in scenario `s` on the bus `prefix`.
 pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError> {
     let name = vehicle_name(me);
-    let bus_err = |source: BusError| AgentError::Bus { vehicle: name.clone(), source };
+    let bus_err = |source: BusError| AgentError::Bus {
+        vehicle: name.clone(),
+        source,
+    };
     let n_agents = s.n_followers() + 1;
     let bus = Bus::open(prefix, &format!("agent-{name}"), n_agents).map_err(bus_err)?;
     let ports = bus.ports().map_err(bus_err)?;
@@ -57,7 +60,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let assignment_pub = publisher(&ports.assignment, "formation/assignment").map_err(bus_err)?;
     let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
 
-    let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains { vehicle: name.clone(), source })?;
+    let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains {
+        vehicle: name.clone(),
+        source,
+    })?;
 
     let ticks = s.ticks();
     let link_wait = Duration::from_secs_f64(s.timing.deadline_ms / 1000.0);
@@ -72,7 +78,11 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             while let Some(sample) = meas.receive().map_err(|e| ice_err(&name, "receive", e))? {
                 let h = *sample.user_header();
                 if h.tick >= k {
-                    let m = sample.payload().get(me as usize).copied().unwrap_or_default();
+                    let m = sample
+                        .payload()
+                        .get(me as usize)
+                        .copied()
+                        .unwrap_or_default();
                     got = Some((h.tick, m));
                 }
             }
@@ -82,8 +92,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             if last_tick.elapsed() > PLANT_TIMEOUT {
                 return Err(AgentError::PlantGone(name.clone(), PLANT_TIMEOUT));
             }
-            let ready = wait_ready(&tick_listener, Duration::from_millis(100), || meas.has_samples().unwrap_or(true))
-                .map_err(bus_err)?;
+            let ready = wait_ready(&tick_listener, Duration::from_millis(100), || {
+                meas.has_samples().unwrap_or(true)
+            })
+            .map_err(bus_err)?;
             if !ready {
                 bus.alive().map_err(bus_err)?;
             }
@@ -124,17 +136,25 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         }
         let (out, events, assignment) = agent.step(k, m);
         for ev in events {
-            events_pub.send_copy(ev).map_err(|e| ice_err(&name, "send", e))?;
+            events_pub
+                .send_copy(ev)
+                .map_err(|e| ice_err(&name, "send", e))?;
         }
         // Like events, before the output: the recorder writes tick k once every output of tick k
         // is in, and by then this is too.
         if let Some(a) = assignment {
-            assignment_pub.send_copy(a).map_err(|e| ice_err(&name, "send", e))?;
+            assignment_pub
+                .send_copy(a)
+                .map_err(|e| ice_err(&name, "send", e))?;
         }
-        out_pub.send_copy(out).map_err(|e| ice_err(&name, "send", e))?;
+        out_pub
+            .send_copy(out)
+            .map_err(|e| ice_err(&name, "send", e))?;
         // Only the channel is woken: it wakes the plant once it has every agent's output, which
         // saves the plant N wake-ups per tick.
-        channel_inbox.notify().map_err(|e| ice_err(&name, "notify", e))?;
+        channel_inbox
+            .notify()
+            .map_err(|e| ice_err(&name, "notify", e))?;
         k += 1;
     }
     bus.linger_for_recorder(&ports, Duration::from_secs(30));
@@ -144,6 +164,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
 fn ice_err<E: std::fmt::Debug>(name: &str, what: &'static str, e: E) -> AgentError {
     AgentError::Bus {
         vehicle: name.into(),
-        source: BusError::Iceoryx { what, service: "agent".into(), message: format!("{e:?}") },
+        source: BusError::Iceoryx {
+            what,
+            service: "agent".into(),
+            message: format!("{e:?}"),
+        },
     }
 }

@@ -10,7 +10,10 @@
 use std::collections::BTreeMap;
 
 use plant::Scenario;
-use plant::bus::{self, AgentOutput, Broadcast, Event, LEADER, LinkSample, MAX_DIAG, MAX_FOLLOWERS, Measured, Role, VehicleId};
+use plant::bus::{
+    self, AgentOutput, Broadcast, Event, LEADER, LinkSample, MAX_DIAG, MAX_FOLLOWERS, Measured,
+    Role, VehicleId,
+};
 use plant::scenario::{LeaderKind, Path2};
 
 use crate::assignment::Assignment;
@@ -41,14 +44,22 @@ pub struct Agent {
 impl Agent {
     /// The controller of vehicle `me` in `s` (the leader's when `me` is [`LEADER`]).
     pub fn new(s: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
-        let law = if me == LEADER { None } else { Some(control::build(s, me)?) };
+        let law = if me == LEADER {
+            None
+        } else {
+            Some(control::build(s, me)?)
+        };
         let incoming = s
             .links()
             .into_iter()
             .filter(|&(_, to)| to == me)
             .map(|(from, _)| Link {
                 from,
-                weight: if from == LEADER { s.pinning(me) } else { s.adjacency(me, from) },
+                weight: if from == LEADER {
+                    s.pinning(me)
+                } else {
+                    s.adjacency(me, from)
+                },
                 offset: s.follower(from).map(|f| f.offset).unwrap_or([0.0; 2]),
             })
             .collect();
@@ -69,7 +80,9 @@ impl Agent {
 
     /// The name of the law this agent runs.
     pub fn law_name(&self) -> &'static str {
-        self.law.as_ref().map_or(control::leader::NAME, |l| l.name())
+        self.law
+            .as_ref()
+            .map_or(control::leader::NAME, |l| l.name())
     }
 
     /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car.
@@ -81,11 +94,24 @@ impl Agent {
 
     /// Run tick `k` on measurement `m`; returns the output to publish, the law's events and the
     /// re-assignment it solved this tick, if any (for `fleet/formation/assignment`).
-    pub fn step(&mut self, k: u64, m: Measured) -> (AgentOutput, Vec<Event>, Option<bus::Assignment>) {
+    pub fn step(
+        &mut self,
+        k: u64,
+        m: Measured,
+    ) -> (AgentOutput, Vec<Event>, Option<bus::Assignment>) {
         let t = k as f64 * self.period;
-        let mut out = AgentOutput { tick: k, t, vehicle: self.me, ..Default::default() };
+        let mut out = AgentOutput {
+            tick: k,
+            t,
+            vehicle: self.me,
+            ..Default::default()
+        };
         let Some(law) = self.law.as_mut() else {
-            let ahead = if self.leader_kind == LeaderKind::Virtual { t + self.period } else { t };
+            let ahead = if self.leader_kind == LeaderKind::Virtual {
+                t + self.period
+            } else {
+                t
+            };
             let now = control::leader::leader_broadcast(&self.leader_path, t);
             out.state = control::leader::leader_broadcast(&self.leader_path, ahead);
             out.reference = [now.x, now.y, now.phi];
@@ -110,9 +136,27 @@ impl Agent {
                 offset: l.offset,
             },
         };
-        let leader = self.incoming.iter().find(|l| l.from == LEADER).filter(|l| heard.contains_key(&l.from)).map(neighbour);
-        let followers: Vec<Neighbour> = self.incoming.iter().filter(|l| l.from != LEADER).map(neighbour).collect();
-        let input = Input { t, dt: self.period, me: self.me, offset: self.offset, meas: m, leader: leader.as_ref(), neighbours: &followers };
+        let leader = self
+            .incoming
+            .iter()
+            .find(|l| l.from == LEADER)
+            .filter(|l| heard.contains_key(&l.from))
+            .map(neighbour);
+        let followers: Vec<Neighbour> = self
+            .incoming
+            .iter()
+            .filter(|l| l.from != LEADER)
+            .map(neighbour)
+            .collect();
+        let input = Input {
+            t,
+            dt: self.period,
+            me: self.me,
+            offset: self.offset,
+            meas: m,
+            leader: leader.as_ref(),
+            neighbours: &followers,
+        };
         let o = law.step(&input);
         out.tau = o.tau;
         out.motors_on = o.motors_on as u32;
@@ -124,7 +168,9 @@ impl Agent {
             .events
             .into_iter()
             .map(|e| {
-                let mut ev = Event::new(k, t, Role::Agent, e.kind, e.level, &e.message).vehicle(self.me).value(e.value);
+                let mut ev = Event::new(k, t, Role::Agent, e.kind, e.level, &e.message)
+                    .vehicle(self.me)
+                    .value(e.value);
                 ev.source = self.me;
                 if let Some(c) = e.channel {
                     ev = ev.channel(c as u32);
@@ -141,7 +187,13 @@ impl Agent {
 
 /// The bus form of a re-assignment solved at tick `k` (at most [`MAX_FOLLOWERS`] cars).
 fn to_bus(k: u64, a: &Assignment) -> bus::Assignment {
-    let mut m = bus::Assignment { tick: k, t: a.t, solver: a.solver, cost: a.cost, ..Default::default() };
+    let mut m = bus::Assignment {
+        tick: k,
+        t: a.t,
+        solver: a.solver,
+        cost: a.cost,
+        ..Default::default()
+    };
     let n = a.vehicles.len().min(MAX_FOLLOWERS);
     m.n = n as u32;
     for i in 0..n {

@@ -29,8 +29,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::subscriber::Subscriber;
 use plant::Scenario;
 use plant::bus::{
-    AgentOutput, Broadcast, Bus, Event, EventKind, Ipc, Level, LinkSample, Ports,
-    RECORDER_BUFFER, Role, VehicleId, publisher, send_slice, vehicle_name, wait_ready,
+    AgentOutput, Broadcast, Bus, Event, EventKind, Ipc, Level, LinkSample, Ports, RECORDER_BUFFER,
+    Role, VehicleId, publisher, send_slice, vehicle_name, wait_ready,
 };
 
 use crate::error::Error;

@@ -96,7 +96,10 @@ impl VehicleParams {
     }
     /// I_b = m_c (L − b)² + 4 W² m_w + I_bzz + 4 I_wzz.
     pub fn i_b(&self) -> f64 {
-        self.m_c * (self.l - self.b).powi(2) + 4.0 * self.w * self.w * self.m_w + self.i_bzz + 4.0 * self.i_wzz
+        self.m_c * (self.l - self.b).powi(2)
+            + 4.0 * self.w * self.w * self.m_w
+            + self.i_bzz
+            + 4.0 * self.i_wzz
     }
 
     /// Checks the physical ranges; returns the offending key and a message.
@@ -116,16 +119,30 @@ impl VehicleParams {
                 return Err((k.into(), format!("must be a positive number, got {v}")));
             }
         }
-        for (k, v) in [("b", self.b), ("rolling", self.rolling), ("brake", self.brake), ("steer_damping", self.steer_damping)] {
+        for (k, v) in [
+            ("b", self.b),
+            ("rolling", self.rolling),
+            ("brake", self.brake),
+            ("steer_damping", self.steer_damping),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err((k.into(), format!("must be ≥ 0, got {v}")));
             }
         }
         if self.psi_max >= std::f64::consts::FRAC_PI_2 {
-            return Err(("psi_max".into(), "must be below π/2 (tan ψ diverges)".into()));
+            return Err((
+                "psi_max".into(),
+                "must be below π/2 (tan ψ diverges)".into(),
+            ));
         }
         if self.i_w >= self.i_b() {
-            return Err(("i_w".into(), format!("must be below I_b = {:.4} kg m² for M̄ to be positive definite", self.i_b())));
+            return Err((
+                "i_w".into(),
+                format!(
+                    "must be below I_b = {:.4} kg m² for M̄ to be positive definite",
+                    self.i_b()
+                ),
+            ));
         }
         Ok(())
     }
@@ -146,7 +163,12 @@ impl VehicleParams {
     pub fn m_bar(&self, psi: f64) -> Matrix2<f64> {
         let t = psi.tan();
         let l = self.l;
-        Matrix2::new(self.m() + self.i_b() * t * t / (l * l), self.i_w * t / l, self.i_w * t / l, self.i_w)
+        Matrix2::new(
+            self.m() + self.i_b() * t * t / (l * l),
+            self.i_w * t / l,
+            self.i_w * t / l,
+            self.i_w,
+        )
     }
 
     /// V̄(ψ, w) = Sᵀ(MṠ + VS) (eq. 3.5). Passive: V̄₁₁ = I_b w tanψ / (L² cos²ψ); printed:
@@ -174,7 +196,13 @@ impl VehicleParams {
 
     /// ω̄̇ = M̄⁻¹ (B̄ τ + f − V̄ ω̄), with f a generalized force already in ω̄ coordinates
     /// (resistance, braking, disturbance × M̄).
-    pub fn omega_dot(&self, psi: f64, omega: Vector2<f64>, tau: Vector2<f64>, f: Vector2<f64>) -> Vector2<f64> {
+    pub fn omega_dot(
+        &self,
+        psi: f64,
+        omega: Vector2<f64>,
+        tau: Vector2<f64>,
+        f: Vector2<f64>,
+    ) -> Vector2<f64> {
         let m = self.m_bar(psi);
         let rhs = self.b_bar(psi) * tau + f - self.v_bar(psi, omega[0], omega[1]) * omega;
         m.lu().solve(&rhs).unwrap_or_else(Vector2::zeros)
@@ -184,5 +212,10 @@ impl VehicleParams {
 /// q̇ = S(q) ω̄ (eq. 3.3–3.4), q = (x, y, φ, ψ).
 pub fn q_dot(params: &VehicleParams, q: &Vector4<f64>, omega: &Vector2<f64>) -> Vector4<f64> {
     let (phi, psi) = (q[2], q[3]);
-    Vector4::new(phi.cos() * omega[0], phi.sin() * omega[0], psi.tan() / params.l * omega[0], omega[1])
+    Vector4::new(
+        phi.cos() * omega[0],
+        phi.sin() * omega[0],
+        psi.tan() / params.l * omega[0],
+        omega[1],
+    )
 }

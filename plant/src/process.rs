@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
-    AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice, vehicle_name,
-    wait_ready,
+    AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice,
+    vehicle_name, wait_ready,
 };
 use crate::{Scenario, Sim};
 
@@ -56,21 +56,25 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
 
     // Start only when every process of the run is connected: a sample sent before a subscriber
     // exists is lost to it.
-    bus.wait_until(CONNECT_TIMEOUT, "every process of the run to connect", || {
-        let m = ports.measurements.dynamic_config();
-        let o = ports.agent_output.dynamic_config();
-        let l = ports.links.dynamic_config();
-        m.number_of_subscribers() >= n_agents
-            && ports.tick.dynamic_config().number_of_listeners() >= n_agents
-            && o.number_of_publishers() >= n_agents
-            && o.number_of_subscribers() >= 3
-            && l.number_of_publishers() >= 1
-            && l.number_of_subscribers() >= n_agents + 2
-            && ports.truth.dynamic_config().number_of_subscribers() >= 1
-            && ports.events.dynamic_config().number_of_subscribers() >= 1
-            && ports.plant_inbox.dynamic_config().number_of_notifiers() >= 1
-            && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
-    })?;
+    bus.wait_until(
+        CONNECT_TIMEOUT,
+        "every process of the run to connect",
+        || {
+            let m = ports.measurements.dynamic_config();
+            let o = ports.agent_output.dynamic_config();
+            let l = ports.links.dynamic_config();
+            m.number_of_subscribers() >= n_agents
+                && ports.tick.dynamic_config().number_of_listeners() >= n_agents
+                && o.number_of_publishers() >= n_agents
+                && o.number_of_subscribers() >= 3
+                && l.number_of_publishers() >= 1
+                && l.number_of_subscribers() >= n_agents + 2
+                && ports.truth.dynamic_config().number_of_subscribers() >= 1
+                && ports.events.dynamic_config().number_of_subscribers() >= 1
+                && ports.plant_inbox.dynamic_config().number_of_notifiers() >= 1
+                && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
+        },
+    )?;
 
     let mut sim = Sim::new(s);
     let ticks = s.ticks();
@@ -81,21 +85,31 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         let mut e = e;
         e.seq = *seq;
         *seq += 1;
-        events_pub.send_copy(e).map(|_| ()).map_err(|err| BusError::Iceoryx {
-            what: "send",
-            service: "events".into(),
-            message: format!("{err:?}"),
-        })
+        events_pub
+            .send_copy(e)
+            .map(|_| ())
+            .map_err(|err| BusError::Iceoryx {
+                what: "send",
+                service: "events".into(),
+                message: format!("{err:?}"),
+            })
     };
     emit(
-        Event::new(0, 0.0, Role::Plant, EventKind::Start, Level::Info, &format!(
-            "run of {} started: {} followers, {} ticks of {} s, seed {}",
-            s.name,
-            s.n_followers(),
-            ticks,
-            period,
-            s.seed
-        )),
+        Event::new(
+            0,
+            0.0,
+            Role::Plant,
+            EventKind::Start,
+            Level::Info,
+            &format!(
+                "run of {} started: {} followers, {} ticks of {} s, seed {}",
+                s.name,
+                s.n_followers(),
+                ticks,
+                period,
+                s.seed
+            ),
+        ),
         &mut seq,
     )?;
 
@@ -125,17 +139,22 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             }
         }
         send_slice(&meas_pub, k, t, &sim.measurements())?;
-        tick.notify().map_err(|e| BusError::Iceoryx { what: "notify", service: "tick".into(), message: format!("{e:?}") })?;
+        tick.notify().map_err(|e| BusError::Iceoryx {
+            what: "notify",
+            service: "tick".into(),
+            message: format!("{e:?}"),
+        })?;
 
         got.iter_mut().for_each(|g| *g = false);
         let mut links_done = false;
         heard.iter_mut().for_each(|h| *h = false);
         let until = Instant::now() + deadline;
         loop {
-            while let Some(sample) = outputs
-                .receive()
-                .map_err(|e| BusError::Iceoryx { what: "receive", service: "agents/output".into(), message: format!("{e:?}") })?
-            {
+            while let Some(sample) = outputs.receive().map_err(|e| BusError::Iceoryx {
+                what: "receive",
+                service: "agents/output".into(),
+                message: format!("{e:?}"),
+            })? {
                 let o: &AgentOutput = sample.payload();
                 // Outputs of an older tick come from a controller that missed its deadline.
                 if o.tick == k && (o.vehicle as usize) < slots {
@@ -146,11 +165,18 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                         sim.set_command(o.vehicle, tau, o.motors_on != 0 && finite);
                         if !finite {
                             emit(
-                                Event::new(k, t, Role::Plant, EventKind::Warning, Level::Error, &format!(
-                                    "agent {} commanded a non-finite torque {:?}: motors off",
-                                    vehicle_name(o.vehicle),
-                                    o.tau
-                                ))
+                                Event::new(
+                                    k,
+                                    t,
+                                    Role::Plant,
+                                    EventKind::Warning,
+                                    Level::Error,
+                                    &format!(
+                                        "agent {} commanded a non-finite torque {:?}: motors off",
+                                        vehicle_name(o.vehicle),
+                                        o.tau
+                                    ),
+                                )
                                 .vehicle(o.vehicle),
                                 &mut seq,
                             )?;
@@ -158,10 +184,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                     }
                 }
             }
-            while let Some(sample) = links
-                .receive()
-                .map_err(|e| BusError::Iceoryx { what: "receive", service: "channel/links".into(), message: format!("{e:?}") })?
-            {
+            while let Some(sample) = links.receive().map_err(|e| BusError::Iceoryx {
+                what: "receive",
+                service: "channel/links".into(),
+                message: format!("{e:?}"),
+            })? {
                 if sample.user_header().tick == k {
                     links_done = true;
                     for l in sample.payload().iter().filter(|l| l.valid != 0) {
@@ -184,9 +211,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             if now >= until {
                 break;
             }
-            let ready = wait_ready(&inbox, (until - now).min(Duration::from_millis(100)), || {
-                links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true)
-            })?;
+            let ready = wait_ready(
+                &inbox,
+                (until - now).min(Duration::from_millis(100)),
+                || links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true),
+            )?;
             if !ready {
                 bus.alive()?;
             }
@@ -197,9 +226,14 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 if silent[id as usize] && !dead[id as usize] {
                     silent[id as usize] = false;
                     emit(
-                        Event::new(k, t, Role::Plant, EventKind::Warning, Level::Info, &format!(
-                            "agent {} answers again from tick {k}", vehicle_name(id)
-                        ))
+                        Event::new(
+                            k,
+                            t,
+                            Role::Plant,
+                            EventKind::Warning,
+                            Level::Info,
+                            &format!("agent {} answers again from tick {k}", vehicle_name(id)),
+                        )
                         .vehicle(id),
                         &mut seq,
                     )?;
@@ -245,9 +279,16 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         }
         if !links_done {
             emit(
-                Event::new(k, t, Role::Plant, EventKind::DeadlineMissed, Level::Warning, &format!(
-                    "the channel missed the deadline of tick {k}: receivers keep their last data"
-                )),
+                Event::new(
+                    k,
+                    t,
+                    Role::Plant,
+                    EventKind::DeadlineMissed,
+                    Level::Warning,
+                    &format!(
+                        "the channel missed the deadline of tick {k}: receivers keep their last data"
+                    ),
+                ),
                 &mut seq,
             )?;
         }
@@ -260,9 +301,14 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         }
     }
     emit(
-        Event::new(ticks, sim.t(), Role::Plant, EventKind::End, Level::Info, &format!(
-            "run ended after {ticks} ticks; {missed} missed deadlines"
-        )),
+        Event::new(
+            ticks,
+            sim.t(),
+            Role::Plant,
+            EventKind::End,
+            Level::Info,
+            &format!("run ended after {ticks} ticks; {missed} missed deadlines"),
+        ),
         &mut seq,
     )?;
     bus.linger_for_recorder(&ports, Duration::from_secs(30));

@@ -97,7 +97,11 @@ pub struct Timing {
 
 impl Default for Timing {
     fn default() -> Self {
-        Self { plant_step_s: 0.001, control_period_s: 0.001, deadline_ms: 2000.0 }
+        Self {
+            plant_step_s: 0.001,
+            control_period_s: 0.001,
+            deadline_ms: 2000.0,
+        }
     }
 }
 
@@ -122,7 +126,11 @@ pub struct Mismatch {
 
 impl Default for Mismatch {
     fn default() -> Self {
-        Self { mass: 1.0, inertia: 1.0, actuator_gain: 1.0 }
+        Self {
+            mass: 1.0,
+            inertia: 1.0,
+            actuator_gain: 1.0,
+        }
     }
 }
 
@@ -274,7 +282,11 @@ fn default_law() -> String {
 
 impl Default for Control {
     fn default() -> Self {
-        Self { law: default_law(), gains: toml::Table::new(), baseline: false }
+        Self {
+            law: default_law(),
+            gains: toml::Table::new(),
+            baseline: false,
+        }
     }
 }
 
@@ -448,7 +460,11 @@ pub struct Record {
 
 impl Default for Record {
     fn default() -> Self {
-        Self { every_ticks: 1, scene_hz: 20.0, trail_s: 10.0 }
+        Self {
+            every_ticks: 1,
+            scene_hz: 20.0,
+            trail_s: 10.0,
+        }
     }
 }
 
@@ -503,8 +519,10 @@ pub enum ScenarioError {
 impl Scenario {
     /// Read, parse and validate a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ScenarioError::Read { path: path.into(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.into(),
+            source,
+        })?;
         let scenario = Self::parse(&text, path)?;
         scenario.validate(path)?;
         Ok(scenario)
@@ -513,10 +531,7 @@ impl Scenario {
     /// Parse TOML text; `path` only names the source in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         toml::from_str::<Scenario>(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
+            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
             ScenarioError::Parse {
                 path: path.into(),
                 line,
@@ -533,7 +548,9 @@ impl Scenario {
 
     /// Every vehicle id of the run, leader first.
     pub fn vehicle_ids(&self) -> Vec<VehicleId> {
-        std::iter::once(LEADER).chain(self.followers.iter().map(|f| f.id)).collect()
+        std::iter::once(LEADER)
+            .chain(self.followers.iter().map(|f| f.id))
+            .collect()
     }
 
     /// The follower with this id.
@@ -614,9 +631,14 @@ impl Scenario {
             ));
         }
         if self.ticks() > 100_000_000 {
-            return Err(bad("duration_s", "more than 10⁸ ticks: shorten the run or lengthen the period".into()));
+            return Err(bad(
+                "duration_s",
+                "more than 10⁸ ticks: shorten the run or lengthen the period".into(),
+            ));
         }
-        self.vehicle.validate().map_err(|(k, m)| bad(&format!("vehicle.{k}"), m))?;
+        self.vehicle
+            .validate()
+            .map_err(|(k, m)| bad(&format!("vehicle.{k}"), m))?;
         for (k, v) in [
             ("mismatch.mass", self.mismatch.mass),
             ("mismatch.inertia", self.mismatch.inertia),
@@ -639,40 +661,67 @@ impl Scenario {
             return Err(bad("followers", "at least one follower is needed".into()));
         }
         if n > MAX_FOLLOWERS {
-            return Err(bad("followers", format!("at most {MAX_FOLLOWERS} followers, got {n}")));
+            return Err(bad(
+                "followers",
+                format!("at most {MAX_FOLLOWERS} followers, got {n}"),
+            ));
         }
         let ids: BTreeSet<VehicleId> = self.followers.iter().map(|f| f.id).collect();
         let want: BTreeSet<VehicleId> = (1..=n as VehicleId).collect();
         if ids != want {
             return Err(bad(
                 "followers.id",
-                format!("followers must be numbered 1…{n}, each once; got {:?}", self.followers.iter().map(|f| f.id).collect::<Vec<_>>()),
+                format!(
+                    "followers must be numbered 1…{n}, each once; got {:?}",
+                    self.followers.iter().map(|f| f.id).collect::<Vec<_>>()
+                ),
             ));
         }
         for f in &self.followers {
             let i = &f.initial;
-            for (k, v) in [("x", i.x), ("y", i.y), ("phi_deg", i.phi_deg), ("psi_deg", i.psi_deg), ("v", i.v)] {
+            for (k, v) in [
+                ("x", i.x),
+                ("y", i.y),
+                ("phi_deg", i.phi_deg),
+                ("psi_deg", i.psi_deg),
+                ("v", i.v),
+            ] {
                 if !v.is_finite() {
-                    return Err(bad(&format!("followers[{}].initial.{k}", f.id), format!("must be finite, got {v}")));
+                    return Err(bad(
+                        &format!("followers[{}].initial.{k}", f.id),
+                        format!("must be finite, got {v}"),
+                    ));
                 }
             }
             if i.psi_deg.to_radians().abs() > self.vehicle.psi_max {
                 return Err(bad(
                     &format!("followers[{}].initial.psi_deg", f.id),
-                    format!("beyond the steering limit ±{:.1}°", self.vehicle.psi_max.to_degrees()),
+                    format!(
+                        "beyond the steering limit ±{:.1}°",
+                        self.vehicle.psi_max.to_degrees()
+                    ),
                 ));
             }
         }
         if let Some(g) = &self.graph {
             if g.a.len() != n || g.a.iter().any(|r| r.len() != n) {
-                return Err(bad("graph.a", format!("must be {n}×{n} (one row and column per follower)")));
+                return Err(bad(
+                    "graph.a",
+                    format!("must be {n}×{n} (one row and column per follower)"),
+                ));
             }
             if g.b.len() != n {
-                return Err(bad("graph.b", format!("must have {n} entries (one per follower)")));
+                return Err(bad(
+                    "graph.b",
+                    format!("must have {n} entries (one per follower)"),
+                ));
             }
             for (i, row) in g.a.iter().enumerate() {
                 if row[i] != 0.0 {
-                    return Err(bad("graph.a", format!("diagonal entry a[{i}][{i}] must be 0")));
+                    return Err(bad(
+                        "graph.a",
+                        format!("diagonal entry a[{i}][{i}] must be 0"),
+                    ));
                 }
                 if row.iter().any(|&x| !(x == 0.0 || x == 1.0)) {
                     return Err(bad("graph.a", "entries must be 0 or 1".into()));
@@ -707,39 +756,74 @@ impl Scenario {
         }
         for (k, f) in self.faults.iter().enumerate() {
             if !ids.contains(&f.vehicle) {
-                return Err(bad(&format!("faults[{k}].vehicle"), format!("no follower {}", f.vehicle)));
+                return Err(bad(
+                    &format!("faults[{k}].vehicle"),
+                    format!("no follower {}", f.vehicle),
+                ));
             }
-            if !(f.start_s.is_finite() && f.start_s >= 0.0) || f.end_s.is_some_and(|e| e.partial_cmp(&f.start_s) != Some(std::cmp::Ordering::Greater)) {
-                return Err(bad(&format!("faults[{k}].start_s"), "onset must be ≥ 0 and before end_s".into()));
+            if !(f.start_s.is_finite() && f.start_s >= 0.0)
+                || f.end_s
+                    .is_some_and(|e| e.partial_cmp(&f.start_s) != Some(std::cmp::Ordering::Greater))
+            {
+                return Err(bad(
+                    &format!("faults[{k}].start_s"),
+                    "onset must be ≥ 0 and before end_s".into(),
+                ));
             }
         }
         for (k, d) in self.disturbances.iter().enumerate() {
             if !ids.contains(&d.vehicle) {
-                return Err(bad(&format!("disturbances[{k}].vehicle"), format!("no follower {}", d.vehicle)));
+                return Err(bad(
+                    &format!("disturbances[{k}].vehicle"),
+                    format!("no follower {}", d.vehicle),
+                ));
             }
         }
         for (k, f) in self.fading.iter().enumerate() {
             if f.from == LEADER || !ids.contains(&f.from) {
-                return Err(bad(&format!("fading[{k}].from"), format!("must be a follower (1…{n}); leader links are never faded")));
+                return Err(bad(
+                    &format!("fading[{k}].from"),
+                    format!("must be a follower (1…{n}); leader links are never faded"),
+                ));
             }
             if let Some(to) = f.to {
                 if !ids.contains(&to) {
                     return Err(bad(&format!("fading[{k}].to"), format!("no follower {to}")));
                 }
                 if self.adjacency(to, f.from) == 0.0 {
-                    return Err(bad(&format!("fading[{k}]"), format!("follower {to} does not hear follower {} in the graph", f.from)));
+                    return Err(bad(
+                        &format!("fading[{k}]"),
+                        format!(
+                            "follower {to} does not hear follower {} in the graph",
+                            f.from
+                        ),
+                    ));
                 }
             }
             if !(f.mean > 0.0 && f.mean <= 1.0) {
-                return Err(bad(&format!("fading[{k}].mean"), format!("δ* must lie in (0, 1], got {}", f.mean)));
+                return Err(bad(
+                    &format!("fading[{k}].mean"),
+                    format!("δ* must lie in (0, 1], got {}", f.mean),
+                ));
             }
             if !(f.sigma.is_finite() && f.sigma >= 0.0) {
-                return Err(bad(&format!("fading[{k}].sigma"), format!("σ must be ≥ 0, got {}", f.sigma)));
+                return Err(bad(
+                    &format!("fading[{k}].sigma"),
+                    format!("σ must be ≥ 0, got {}", f.sigma),
+                ));
             }
         }
         for (k, p) in self.formation.iter().enumerate() {
             if p.slots.len() != p.size || p.size == 0 {
-                return Err(bad(&format!("formation[{k}].slots"), format!("a pattern for {} cars needs {} slots, got {}", p.size, p.size, p.slots.len())));
+                return Err(bad(
+                    &format!("formation[{k}].slots"),
+                    format!(
+                        "a pattern for {} cars needs {} slots, got {}",
+                        p.size,
+                        p.size,
+                        p.slots.len()
+                    ),
+                ));
             }
         }
         if self.record.every_ticks == 0 {

@@ -175,7 +175,8 @@ impl Collector {
     /// with the first bucket of a tick ≥ its own, after that bucket's events, or at the end.
     pub fn add_assignment(&mut self, a: &Assignment) {
         self.arrivals += 1;
-        self.assignments.insert((a.tick, a.solver, self.arrivals), *a);
+        self.assignments
+            .insert((a.tick, a.solver, self.arrivals), *a);
     }
 
     /// Whether truth has arrived at all.
@@ -208,7 +209,9 @@ impl Collector {
     /// Whether the plant's `end` event has been read.
     pub fn saw_end(&self) -> bool {
         // Its tick is the run's length, past every bucket: it stays held until the very end.
-        self.events.values().any(|e| e.role == Role::Plant as u32 && e.kind == EventKind::End as u32)
+        self.events
+            .values()
+            .any(|e| e.role == Role::Plant as u32 && e.kind == EventKind::End as u32)
     }
 
     /// The next tick to write.
@@ -370,7 +373,9 @@ impl Subs {
             }
             if agents {
                 for _ in 0..self.agents_per_tick {
-                    let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else { break };
+                    let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else {
+                        break;
+                    };
                     c.add_agent(s.payload());
                     n += 1;
                 }
@@ -389,12 +394,19 @@ impl Subs {
     }
 
     /// Like `drain`, taking at most `ticks` ticks' worth of each per-tick service.
-    fn drain_at_most(&self, c: &mut Collector, events_only: bool, ticks: usize) -> Result<usize, BusError> {
+    fn drain_at_most(
+        &self,
+        c: &mut Collector,
+        events_only: bool,
+        ticks: usize,
+    ) -> Result<usize, BusError> {
         let mut n = 0;
         if !events_only {
             let mut k = 0;
             while k < ticks {
-                let Some(s) = self.truth.receive().map_err(recv_err("truth"))? else { break };
+                let Some(s) = self.truth.receive().map_err(recv_err("truth"))? else {
+                    break;
+                };
                 let h = *s.user_header();
                 c.add_truth(h.tick, h.t, s.payload());
                 n += 1;
@@ -402,14 +414,18 @@ impl Subs {
             }
             let mut k = 0;
             while k < ticks.saturating_mul(self.agents_per_tick) {
-                let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else { break };
+                let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else {
+                    break;
+                };
                 c.add_agent(s.payload());
                 n += 1;
                 k += 1;
             }
             let mut k = 0;
             while k < ticks {
-                let Some(s) = self.links.receive().map_err(recv_err("links"))? else { break };
+                let Some(s) = self.links.receive().map_err(recv_err("links"))? else {
+                    break;
+                };
                 let h = *s.user_header();
                 c.add_links(h.tick, h.t, s.payload());
                 n += 1;
@@ -421,7 +437,11 @@ impl Subs {
             n += 1;
         }
         // Sent, like events, before the agent's output of their tick.
-        while let Some(s) = self.assignment.receive().map_err(recv_err("formation/assignment"))? {
+        while let Some(s) = self
+            .assignment
+            .receive()
+            .map_err(recv_err("formation/assignment"))?
+        {
             c.add_assignment(s.payload());
             n += 1;
         }

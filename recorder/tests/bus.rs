@@ -149,7 +149,14 @@ fn fake_fleet(prefix: &str, s: &Scenario, upto: u64) {
     }
     if upto == s.ticks() {
         // As the real plant does: its last word, then stay until the recorder has read it all.
-        let end = Event::new(upto, upto as f64 * 0.01, Role::Plant, EventKind::End, Level::Info, "end");
+        let end = Event::new(
+            upto,
+            upto as f64 * 0.01,
+            Role::Plant,
+            EventKind::End,
+            Level::Info,
+            "end",
+        );
         events.send_copy(end).unwrap();
         bus.linger_for_recorder(&ports, Duration::from_secs(10));
     }

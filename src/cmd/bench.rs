@@ -62,11 +62,17 @@ pub fn scenario(n: usize, duration: f64, record_every: u64) -> Result<Scenario> 
     }
     let a: Vec<String> = (0..n)
         .map(|i| {
-            let row: Vec<&str> = (0..n).map(|j| if i.abs_diff(j) == 1 { "1" } else { "0" }).collect();
+            let row: Vec<&str> = (0..n)
+                .map(|j| if i.abs_diff(j) == 1 { "1" } else { "0" })
+                .collect();
             format!("[{}]", row.join(", "))
         })
         .collect();
-    t += &format!("[graph]\na = [{}]\nb = [{}]\n", a.join(", "), vec!["1"; n].join(", "));
+    t += &format!(
+        "[graph]\na = [{}]\nb = [{}]\n",
+        a.join(", "),
+        vec!["1"; n].join(", ")
+    );
     let path = PathBuf::from(format!("bench-{n}.toml"));
     let s = Scenario::parse(&t, &path)?;
     s.validate(&path)?;
@@ -90,7 +96,10 @@ pub fn execute(a: Args) -> Result<i32> {
     for &n in &a.followers {
         let short = scenario(n, a.duration, a.record_every)?;
         let long = scenario(n, 2.0 * a.duration, a.record_every)?;
-        let opts = launch::LaunchOptions { quiet: false, ..Default::default() };
+        let opts = launch::LaunchOptions {
+            quiet: false,
+            ..Default::default()
+        };
         let f1 = launch::launch(&short, &dir.join("short.mcap"), &opts)?;
         launch::outcome(&f1)?;
         let f2 = launch::launch(&long, &dir.join("long.mcap"), &opts)?;
@@ -102,8 +111,20 @@ pub fn execute(a: Args) -> Result<i32> {
         fleet::inprocess::simulate(&short, |_| {})?;
         let inproc = short.ticks() as f64 / t0.elapsed().as_secs_f64();
 
-        let sockets = if a.no_sockets { None } else { Some(sockets(&short, &dir)?) };
-        let row = Row { n, links: short.links().len(), ipc, inproc, sockets, rss_short: f1.peak_rss_kib, rss_long: f2.peak_rss_kib };
+        let sockets = if a.no_sockets {
+            None
+        } else {
+            Some(sockets(&short, &dir)?)
+        };
+        let row = Row {
+            n,
+            links: short.links().len(),
+            ipc,
+            inproc,
+            sockets,
+            rss_short: f1.peak_rss_kib,
+            rss_long: f2.peak_rss_kib,
+        };
         eprintln!(
             "{n:>2} followers: iceoryx2 {:>7.0} ticks/s, in-process {:>8.0}, sockets {}",
             row.ipc,
@@ -141,7 +162,8 @@ fn table(rows: &[Row], a: &Args) -> String {
     s += "\nPeak resident memory per process, KiB (short run → long run):\n\n";
     s += "| followers | plant | channel | recorder | agent L | agent 1 |\n|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
-        let get = |v: &[(String, u64)], name: &str| v.iter().find(|(n, _)| n == name).map_or(0, |x| x.1);
+        let get =
+            |v: &[(String, u64)], name: &str| v.iter().find(|(n, _)| n == name).map_or(0, |x| x.1);
         let cell = |name: &str| format!("{} → {}", get(&r.rss_short, name), get(&r.rss_long, name));
         s += &format!(
             "| {} | {} | {} | {} | {} | {} |\n",
@@ -193,8 +215,21 @@ fn get<const N: usize>(r: &mut impl Read) -> std::io::Result<[f64; N]> {
 
 fn broadcast_to(b: &Broadcast) -> [f64; 15] {
     [
-        b.x, b.y, b.phi, b.psi, b.v, b.w, b.vel[0], b.vel[1], b.acc[0], b.acc[1], b.health, b.fault_estimate[0],
-        b.fault_estimate[1], b.slot as f64, b.team as f64,
+        b.x,
+        b.y,
+        b.phi,
+        b.psi,
+        b.v,
+        b.w,
+        b.vel[0],
+        b.vel[1],
+        b.acc[0],
+        b.acc[1],
+        b.health,
+        b.fault_estimate[0],
+        b.fault_estimate[1],
+        b.slot as f64,
+        b.team as f64,
     ]
 }
 
@@ -249,7 +284,16 @@ pub fn agent(a: AgentArgs) -> Result<i32> {
         if tick > 0 {
             agent.hear(tick - 1, &links);
         }
-        let meas = Measured { vehicle: m[0] as u32, motors_on: m[1] as u32, x: m[2], y: m[3], phi: m[4], psi: m[5], v: m[6], w: m[7] };
+        let meas = Measured {
+            vehicle: m[0] as u32,
+            motors_on: m[1] as u32,
+            x: m[2],
+            y: m[3],
+            phi: m[4],
+            psi: m[5],
+            v: m[6],
+            w: m[7],
+        };
         let (out, _, _) = agent.step(tick, meas);
         put(&mut w, &[out.tau[0], out.tau[1], out.motors_on as f64])?;
         put(&mut w, &broadcast_to(&out.state))?;
@@ -278,7 +322,8 @@ fn sockets(s: &Scenario, dir: &std::path::Path) -> Result<f64> {
                 .spawn()?,
         );
     }
-    let mut conns: Vec<Option<(BufReader<UnixStream>, BufWriter<UnixStream>)>> = (0..ids.len()).map(|_| None).collect();
+    let mut conns: Vec<Option<(BufReader<UnixStream>, BufWriter<UnixStream>)>> =
+        (0..ids.len()).map(|_| None).collect();
     for _ in &ids {
         let (stream, _) = listener.accept()?;
         let mut id = [0u8; 4];
@@ -286,7 +331,10 @@ fn sockets(s: &Scenario, dir: &std::path::Path) -> Result<f64> {
         let id = u32::from_le_bytes(id) as usize;
         conns[id] = Some((BufReader::new(stream.try_clone()?), BufWriter::new(stream)));
     }
-    let mut conns: Vec<_> = conns.into_iter().map(|c| c.expect("every agent connected")).collect();
+    let mut conns: Vec<_> = conns
+        .into_iter()
+        .map(|c| c.expect("every agent connected"))
+        .collect();
     let mut sim = plant::Sim::new(s);
     let schedule = channel::Schedule::new(s);
     let links = s.links();
@@ -300,9 +348,31 @@ fn sockets(s: &Scenario, dir: &std::path::Path) -> Result<f64> {
             let mine: Vec<&LinkSample> = samples.iter().filter(|l| l.to as usize == id).collect();
             put(w, &[f64::from_bits(k), mine.len() as f64])?;
             let m = meas[id];
-            put(w, &[m.vehicle as f64, m.motors_on as f64, m.x, m.y, m.phi, m.psi, m.v, m.w])?;
+            put(
+                w,
+                &[
+                    m.vehicle as f64,
+                    m.motors_on as f64,
+                    m.x,
+                    m.y,
+                    m.phi,
+                    m.psi,
+                    m.v,
+                    m.w,
+                ],
+            )?;
             for l in mine {
-                put(w, &[l.from as f64, l.to as f64, l.faded as f64, l.valid as f64, l.delta, l.delta_mean])?;
+                put(
+                    w,
+                    &[
+                        l.from as f64,
+                        l.to as f64,
+                        l.faded as f64,
+                        l.valid as f64,
+                        l.delta,
+                        l.delta_mean,
+                    ],
+                )?;
                 put(w, &broadcast_to(&l.received))?;
             }
             w.flush()?;
@@ -318,7 +388,17 @@ fn sockets(s: &Scenario, dir: &std::path::Path) -> Result<f64> {
             }
         }
         samples.clear();
-        samples.extend(links.iter().map(|&(from, to)| channel::fade(s.seed, &schedule, from, to, k, t, &outputs[from as usize].state)));
+        samples.extend(links.iter().map(|&(from, to)| {
+            channel::fade(
+                s.seed,
+                &schedule,
+                from,
+                to,
+                k,
+                t,
+                &outputs[from as usize].state,
+            )
+        }));
         let _ = sim.truth();
         sim.step();
     }

@@ -86,7 +86,9 @@ pub fn exit_code_of(err: &anyhow::Error) -> i32 {
     if let Some(e) = err.downcast_ref::<ExitWith>() {
         return e.0;
     }
-    if err.downcast_ref::<InputError>().is_some() || err.downcast_ref::<plant::ScenarioError>().is_some() {
+    if err.downcast_ref::<InputError>().is_some()
+        || err.downcast_ref::<plant::ScenarioError>().is_some()
+    {
         return EXIT_INPUT;
     }
     EXIT_FAILED

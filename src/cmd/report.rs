@@ -18,7 +18,8 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     if !a.log.exists() {
         return Err(crate::cmd::InputError(format!("{}: no such file", a.log.display())).into());
     }
-    let report = recorder::report::report(&a.log).with_context(|| format!("reading {}", a.log.display()))?;
+    let report =
+        recorder::report::report(&a.log).with_context(|| format!("reading {}", a.log.display()))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

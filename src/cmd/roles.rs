@@ -54,7 +54,13 @@ fn read(path: &Path) -> Result<Scenario> {
 
 pub fn plant(a: PlantArgs) -> Result<i32> {
     let s = read(&a.common.scenario)?;
-    plant::process::run(&a.common.prefix, &s, &plant::process::Options { realtime: a.realtime })?;
+    plant::process::run(
+        &a.common.prefix,
+        &s,
+        &plant::process::Options {
+            realtime: a.realtime,
+        },
+    )?;
     Ok(0)
 }
 
@@ -74,7 +80,12 @@ pub fn agent(a: AgentArgs) -> Result<i32> {
     let s = read(&a.common.scenario)?;
     let id = plant::bus::parse_vehicle(&a.vehicle)
         .filter(|&id| id == plant::bus::LEADER || s.follower(id).is_some())
-        .ok_or_else(|| crate::cmd::InputError(format!("--vehicle {}: no such vehicle in {}", a.vehicle, s.name)))?;
+        .ok_or_else(|| {
+            crate::cmd::InputError(format!(
+                "--vehicle {}: no such vehicle in {}",
+                a.vehicle, s.name
+            ))
+        })?;
     agents::process::run(&a.common.prefix, &s, id)?;
     Ok(0)
 }

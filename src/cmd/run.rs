@@ -33,17 +33,35 @@ pub struct Args {
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    let name = a.scenario.clone().unwrap_or_else(|| bundled::DEFAULT.to_string());
-    let o = launch::Overrides { seed: a.seed, duration_s: a.duration, baseline: a.baseline };
+    let name = a
+        .scenario
+        .clone()
+        .unwrap_or_else(|| bundled::DEFAULT.to_string());
+    let o = launch::Overrides {
+        seed: a.seed,
+        duration_s: a.duration,
+        baseline: a.baseline,
+    };
     let (scenario, warnings) = launch::load(&name, &o)?;
     for w in &warnings {
         eprintln!("fleet: warning: {w}");
     }
     let out = a.out.clone().unwrap_or_else(|| {
-        let suffix = if scenario.control.baseline { "-baseline" } else { "" };
-        PathBuf::from(format!("runs/{}{}-seed{}.mcap", scenario.name, suffix, scenario.seed))
+        let suffix = if scenario.control.baseline {
+            "-baseline"
+        } else {
+            ""
+        };
+        PathBuf::from(format!(
+            "runs/{}{}-seed{}.mcap",
+            scenario.name, suffix, scenario.seed
+        ))
     });
-    let opts = launch::LaunchOptions { realtime: a.realtime, keep_run_dir: a.keep_run_dir, quiet: false };
+    let opts = launch::LaunchOptions {
+        realtime: a.realtime,
+        keep_run_dir: a.keep_run_dir,
+        quiet: false,
+    };
     let finished = launch::launch(&scenario, &out, &opts)?;
     launch::outcome(&finished)?;
     for c in &finished.casualties {
@@ -55,7 +73,13 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     } else {
         print!("{}", recorder::report::table(&report));
         let rate = scenario.ticks() as f64 / finished.wall.as_secs_f64();
-        println!("log: {}  ({} ticks in {:.1} s wall, {:.0} ticks/s)", out.display(), scenario.ticks(), finished.wall.as_secs_f64(), rate);
+        println!(
+            "log: {}  ({} ticks in {:.1} s wall, {:.0} ticks/s)",
+            out.display(),
+            scenario.ticks(),
+            finished.wall.as_secs_f64(),
+            rate
+        );
     }
     Ok(0)
 }

@@ -40,7 +40,13 @@ pub mod ftcc_smc;
 pub mod leader;
 
 /// The laws [`build`] knows, by their `control.law` name.
-pub const KNOWN_LAWS: &[&str] = &[formation::NAME, dftfc::NAME, ftcc_smc::NAME, ftcc_itsm::NAME, aftcc::NAME];
+pub const KNOWN_LAWS: &[&str] = &[
+    formation::NAME,
+    dftfc::NAME,
+    ftcc_smc::NAME,
+    ftcc_itsm::NAME,
+    aftcc::NAME,
+];
 
 /// One vehicle this car hears: the leader, or a follower neighbour.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -180,7 +186,9 @@ pub fn validate(scenario: &Scenario) -> Result<Vec<String>, GainsError> {
             Ok(gains.warnings(&stage1, scenario))
         }
         ftcc_smc::NAME => Ok(ftcc_smc::Gains::from_control(&scenario.control)?.warnings(scenario)),
-        ftcc_itsm::NAME => Ok(ftcc_itsm::Gains::from_control(&scenario.control)?.warnings(scenario)),
+        ftcc_itsm::NAME => {
+            Ok(ftcc_itsm::Gains::from_control(&scenario.control)?.warnings(scenario))
+        }
         aftcc::NAME => Ok(aftcc::Gains::from_control(&scenario.control)?.warnings(scenario)),
         other => Err(unknown_law(other)),
     }

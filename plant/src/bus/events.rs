@@ -86,10 +86,25 @@ impl EventKind {
     /// From the wire.
     pub fn from_u32(v: u32) -> Self {
         use EventKind::*;
-        [Start, End, FaultOnset, FaultEnd, Detected, Classified, Accommodated, Excluded, Reassigned, DeadlineMissed, ProcessDied, FadingOnset, Warning, Recovered]
-            .into_iter()
-            .find(|k| *k as u32 == v)
-            .unwrap_or(Unknown)
+        [
+            Start,
+            End,
+            FaultOnset,
+            FaultEnd,
+            Detected,
+            Classified,
+            Accommodated,
+            Excluded,
+            Reassigned,
+            DeadlineMissed,
+            ProcessDied,
+            FadingOnset,
+            Warning,
+            Recovered,
+        ]
+        .into_iter()
+        .find(|k| *k as u32 == v)
+        .unwrap_or(Unknown)
     }
     /// snake_case name, as in the log.
     pub fn name(self) -> &'static str {

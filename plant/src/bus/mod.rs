@@ -34,8 +34,10 @@ pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
 pub use channel_to_agent::LinkSample;
 pub use events::{Event, EventKind, Level, Role};
-pub use names::{vehicle_name, parse_vehicle};
-pub use open::{Bus, BusError, Ipc, Ports, RECORDER_BUFFER, publisher, send_slice, spin_budget, wait_ready};
+pub use names::{parse_vehicle, vehicle_name};
+pub use open::{
+    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, publisher, send_slice, spin_budget, wait_ready,
+};
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
 

@@ -5,7 +5,11 @@ use super::{LEADER, VehicleId};
 /// `L` for the leader, the number for a follower: the thesis' names, used in topics, events,
 /// reports and process command lines.
 pub fn vehicle_name(id: VehicleId) -> String {
-    if id == LEADER { "L".into() } else { id.to_string() }
+    if id == LEADER {
+        "L".into()
+    } else {
+        id.to_string()
+    }
 }
 
 /// The inverse of [`vehicle_name`]; accepts `L`/`l`/`0` for the leader.

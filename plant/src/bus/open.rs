@@ -45,7 +45,11 @@ pub enum BusError {
 
 fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) -> BusError {
     let service = service.to_string();
-    move |e| BusError::Iceoryx { what, service, message: format!("{e:?}") }
+    move |e| BusError::Iceoryx {
+        what,
+        service,
+        message: format!("{e:?}"),
+    }
 }
 
 /// One process's handle on the run's bus.
@@ -103,7 +107,11 @@ impl Bus {
             .name(&name)
             .create::<Ipc>()
             .map_err(ice("node", node_name))?;
-        Ok(Self { node, n_agents, prefix: prefix.into() })
+        Ok(Self {
+            node,
+            n_agents,
+            prefix: prefix.into(),
+        })
     }
 
     fn nodes(&self) -> usize {
@@ -189,7 +197,10 @@ impl Bus {
             .max_nodes(nodes)
             .open_or_create()
             .map_err(ice("open", names::ASSIGNMENT))?;
-        let event = |name: &str, notifiers: usize, listeners: usize| -> Result<ev::PortFactory<Ipc>, BusError> {
+        let event = |name: &str,
+                     notifiers: usize,
+                     listeners: usize|
+         -> Result<ev::PortFactory<Ipc>, BusError> {
             b(name)?
                 .event()
                 .max_notifiers(notifiers)
@@ -237,11 +248,18 @@ impl Bus {
 
     /// Ok unless SIGINT/SIGTERM arrived (checks without sleeping).
     pub fn alive(&self) -> Result<(), BusError> {
-        self.node.wait(Duration::ZERO).map_err(|_| BusError::Terminated)
+        self.node
+            .wait(Duration::ZERO)
+            .map_err(|_| BusError::Terminated)
     }
 
     /// Poll `ready` every millisecond (sleeping, not spinning) until it holds or `timeout` passes.
-    pub fn wait_until(&self, timeout: Duration, what: &str, mut ready: impl FnMut() -> bool) -> Result<(), BusError> {
+    pub fn wait_until(
+        &self,
+        timeout: Duration,
+        what: &str,
+        mut ready: impl FnMut() -> bool,
+    ) -> Result<(), BusError> {
         let start = Instant::now();
         loop {
             if ready() {
@@ -250,13 +268,18 @@ impl Bus {
             if start.elapsed() > timeout {
                 return Err(BusError::Timeout(timeout, what.into()));
             }
-            self.node.wait(Duration::from_millis(1)).map_err(|_| BusError::Terminated)?;
+            self.node
+                .wait(Duration::from_millis(1))
+                .map_err(|_| BusError::Terminated)?;
         }
     }
 }
 
 /// A publisher of a fixed-size message whose sends block rather than drop (see [`Bus::ports`]).
-pub fn publisher<P>(f: &ps::PortFactory<Ipc, P, ()>, what: &str) -> Result<Publisher<Ipc, P, ()>, BusError>
+pub fn publisher<P>(
+    f: &ps::PortFactory<Ipc, P, ()>,
+    what: &str,
+) -> Result<Publisher<Ipc, P, ()>, BusError>
 where
     P: std::fmt::Debug + ZeroCopySend + IceoryxSend + 'static,
 {
@@ -269,7 +292,11 @@ where
 /// Helpers for the typed ports every process uses.
 impl Ports {
     /// A slice publisher of `len` elements with blocking back-pressure.
-    pub fn slice_publisher<T>(f: &ps::PortFactory<Ipc, [T], TickHeader>, len: usize, what: &str) -> Result<Publisher<Ipc, [T], TickHeader>, BusError>
+    pub fn slice_publisher<T>(
+        f: &ps::PortFactory<Ipc, [T], TickHeader>,
+        len: usize,
+        what: &str,
+    ) -> Result<Publisher<Ipc, [T], TickHeader>, BusError>
     where
         T: std::fmt::Debug + ZeroCopySend + Default + Copy + 'static,
     {
@@ -281,12 +308,19 @@ impl Ports {
     }
 
     /// A subscriber with the given queue length.
-    pub fn subscriber<P, H>(f: &ps::PortFactory<Ipc, P, H>, buffer: usize, what: &str) -> Result<Subscriber<Ipc, P, H>, BusError>
+    pub fn subscriber<P, H>(
+        f: &ps::PortFactory<Ipc, P, H>,
+        buffer: usize,
+        what: &str,
+    ) -> Result<Subscriber<Ipc, P, H>, BusError>
     where
         P: std::fmt::Debug + IceoryxSend + ?Sized + 'static,
         H: std::fmt::Debug + ZeroCopySend + 'static,
     {
-        f.subscriber_builder().buffer_size(buffer).create().map_err(ice("subscriber", what))
+        f.subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(ice("subscriber", what))
     }
 
     /// A notifier.
@@ -301,11 +335,18 @@ impl Ports {
 }
 
 /// Send a slice message of `items` with tick header.
-pub fn send_slice<T>(p: &Publisher<Ipc, [T], TickHeader>, tick: u64, t: f64, items: &[T]) -> Result<(), BusError>
+pub fn send_slice<T>(
+    p: &Publisher<Ipc, [T], TickHeader>,
+    tick: u64,
+    t: f64,
+    items: &[T],
+) -> Result<(), BusError>
 where
     T: std::fmt::Debug + ZeroCopySend + Copy + 'static,
 {
-    let sample = p.loan_slice_uninit(items.len()).map_err(ice("loan", "slice"))?;
+    let sample = p
+        .loan_slice_uninit(items.len())
+        .map_err(ice("loan", "slice"))?;
     let mut sample = sample.write_from_slice(items);
     *sample.user_header_mut() = TickHeader { tick, t };
     sample.send().map_err(ice("send", "slice"))?;
@@ -319,7 +360,10 @@ where
 pub fn spin_budget() -> Duration {
     static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
     *SPIN.get_or_init(|| {
-        let us = std::env::var("FLEET_SPIN_US").ok().and_then(|v| v.parse().ok()).unwrap_or(50u64);
+        let us = std::env::var("FLEET_SPIN_US")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(50u64);
         Duration::from_micros(us)
     })
 }
@@ -332,7 +376,11 @@ pub fn spin_budget() -> Duration {
 /// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
 /// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
 /// finally blocks is harmless, because data never travels in events.
-pub fn wait_ready(listener: &Listener<Ipc>, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<bool, BusError> {
+pub fn wait_ready(
+    listener: &Listener<Ipc>,
+    timeout: Duration,
+    mut ready: impl FnMut() -> bool,
+) -> Result<bool, BusError> {
     let spin = spin_budget();
     if !spin.is_zero() {
         let t0 = Instant::now();
@@ -351,7 +399,11 @@ pub fn wait_ready(listener: &Listener<Ipc>, timeout: Duration, mut ready: impl F
     }
     listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
         iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
-        e => BusError::Iceoryx { what: "wait", service: "listener".into(), message: format!("{e:?}") },
+        e => BusError::Iceoryx {
+            what: "wait",
+            service: "listener".into(),
+            message: format!("{e:?}"),
+        },
     })?;
     Ok(ready())
 }
@@ -370,7 +422,8 @@ mod tests {
             if let Ok(rd) = std::fs::read_dir(dir) {
                 for e in rd.flatten() {
                     if e.file_name().to_string_lossy().starts_with(prefix) {
-                        let _ = std::fs::remove_dir_all(e.path()).or_else(|_| std::fs::remove_file(e.path()));
+                        let _ = std::fs::remove_dir_all(e.path())
+                            .or_else(|_| std::fs::remove_file(e.path()));
                     }
                 }
             }
@@ -385,13 +438,21 @@ mod tests {
             let ports = bus.ports().unwrap();
             let publ = Ports::slice_publisher(&ports.measurements, 4, "m").unwrap();
             let sub = Ports::subscriber(&ports.measurements, 8, "m").unwrap();
-            let items: Vec<Measured> = (0..4).map(|i| Measured { vehicle: i, x: i as f64, ..Default::default() }).collect();
+            let items: Vec<Measured> = (0..4)
+                .map(|i| Measured {
+                    vehicle: i,
+                    x: i as f64,
+                    ..Default::default()
+                })
+                .collect();
             send_slice(&publ, 42, 0.042, &items).unwrap();
             let s = sub.receive().unwrap().expect("a sample");
             assert_eq!(s.user_header().tick, 42);
             assert_eq!(s.payload(), &items[..]);
             // Three agents may publish their outputs, a fourth may not: limits come from the fleet.
-            let pubs: Vec<_> = (0..3).map(|_| publisher(&ports.agent_output, "o").unwrap()).collect();
+            let pubs: Vec<_> = (0..3)
+                .map(|_| publisher(&ports.agent_output, "o").unwrap())
+                .collect();
             assert!(publisher(&ports.agent_output, "o").is_err());
             drop(pubs);
         }
