@@ -41,8 +41,8 @@
 use nalgebra::Vector2;
 use plant::Scenario;
 use plant::VehicleParams;
-use plant::bus::{Broadcast, LEADER, VehicleId};
-use plant::scenario::{Control, LeaderKind};
+use plant::bus::{Broadcast, VehicleId};
+use plant::scenario::Control;
 use serde::{Deserialize, Serialize};
 
 use super::consensus::{self, Consensus, Fold, OffsetFrame};
@@ -392,28 +392,19 @@ impl Aftcc {
     /// The law of follower `me` in `scenario`.
     pub fn new(scenario: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
         let gains = Gains::from_control(&scenario.control)?;
-        if me == LEADER || scenario.follower(me).is_none() {
-            return Err(GainsError::NoSuchVehicle {
-                law: NAME.into(),
-                vehicle: me,
-            });
-        }
+        super::require_follower(scenario, me, NAME)?;
         Ok(Self::with_gains(me, gains, scenario))
     }
 
     /// The law with explicit gains (the rest from `scenario`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let mut consensus = Consensus::new(
-            scenario.leader.path.clone(),
+        let consensus = Consensus::for_scenario(
+            scenario,
             gains.offset_frame,
-            scenario.vehicle.l,
             gains.fold(),
             gains.max_age,
             gains.predict,
         );
-        if scenario.leader.kind == LeaderKind::Car {
-            consensus = consensus.with_car_leader();
-        }
         let baseline = scenario.control.baseline;
         let sigma = Vector2::from(if baseline {
             gains.sigma_baseline
@@ -628,7 +619,7 @@ mod tests {
     use super::*;
     use crate::control::consensus::{computed_torque, slot_state};
     use approx::assert_relative_eq;
-    use plant::bus::Measured;
+    use plant::bus::{LEADER, Measured};
     use std::path::Path;
 
     /// Chapter 5's team on a line (leader at 0.3 m/s along x): F1 hears the leader, F2 and F3

@@ -459,6 +459,30 @@ impl Consensus {
         self
     }
 
+    /// The consensus of a law in `scenario`: its leader's path and kind and the nominal
+    /// wheelbase, with the law's frame, fold and freshness settings.
+    pub fn for_scenario(
+        scenario: &Scenario,
+        frame: OffsetFrame,
+        fold: Fold,
+        max_age: f64,
+        predict: bool,
+    ) -> Self {
+        let c = Self::new(
+            scenario.leader.path.clone(),
+            frame,
+            scenario.vehicle.l,
+            fold,
+            max_age,
+            predict,
+        );
+        if scenario.leader.kind == plant::scenario::LeaderKind::Car {
+            c.with_car_leader()
+        } else {
+            c
+        }
+    }
+
     /// Forget when each sender was heard.
     pub fn reset(&mut self) {
         self.heard.clear();

@@ -25,8 +25,8 @@
 use nalgebra::Vector2;
 use plant::Scenario;
 use plant::VehicleParams;
-use plant::bus::{LEADER, VehicleId};
-use plant::scenario::{Control, LeaderKind};
+use plant::bus::VehicleId;
+use plant::scenario::Control;
 use serde::{Deserialize, Serialize};
 
 use super::consensus::{self, Consensus, Fold, OffsetFrame, sat};
@@ -251,29 +251,20 @@ impl FtccSmc {
     /// The law of follower `me` in `scenario`.
     pub fn new(scenario: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
         let gains = Gains::from_control(&scenario.control)?;
-        if me == LEADER || scenario.follower(me).is_none() {
-            return Err(GainsError::NoSuchVehicle {
-                law: NAME.into(),
-                vehicle: me,
-            });
-        }
+        super::require_follower(scenario, me, NAME)?;
         Ok(Self::with_gains(me, gains, scenario))
     }
 
     /// The law with explicit gains (the rest from `scenario`: nominal car, path, leader kind,
     /// `control.baseline`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let mut consensus = Consensus::new(
-            scenario.leader.path.clone(),
+        let consensus = Consensus::for_scenario(
+            scenario,
             gains.offset_frame,
-            scenario.vehicle.l,
             gains.fold(),
             gains.max_age,
             gains.predict,
         );
-        if scenario.leader.kind == LeaderKind::Car {
-            consensus = consensus.with_car_leader();
-        }
         Self {
             me,
             gains,

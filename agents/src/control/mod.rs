@@ -218,6 +218,21 @@ pub fn follower_broadcast(meas: &Measured, out: &Output, wheelbase: f64, team: u
     }
 }
 
+/// Refuses to build follower law `law` for a vehicle that is not a follower of `scenario`.
+pub(crate) fn require_follower(
+    scenario: &Scenario,
+    me: VehicleId,
+    law: &str,
+) -> Result<(), GainsError> {
+    if me == LEADER || scenario.follower(me).is_none() {
+        return Err(GainsError::NoSuchVehicle {
+            law: law.into(),
+            vehicle: me,
+        });
+    }
+    Ok(())
+}
+
 fn unknown_law(law: &str) -> GainsError {
     GainsError::UnknownLaw {
         law: law.into(),
