@@ -1,45 +1,9 @@
 //! Chapter 4 (FTCC) as real multi-process fleets: each done-when number of issue 4 asserted from
 //! the run's log alone.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-
 use recorder::report::Log;
 
-use crate::util::{TempDir, bin, describe, report, root};
-
-/// `fleet run <scenario> --out <out> [extra…]` in `dir`, spawned (not waited for).
-fn spawn(
-    dir: &Path,
-    scenario: &str,
-    out: &str,
-    extra: &[&str],
-) -> (Vec<String>, std::process::Child) {
-    let file = root()
-        .join("scenarios")
-        .join(scenario)
-        .to_string_lossy()
-        .to_string();
-    let mut args = vec!["run".to_string(), file, "--out".into(), out.into()];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let child = Command::new(bin())
-        .args(&args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn fleet");
-    (args, child)
-}
-
-/// Wait for a run, assert it succeeded, load its log.
-fn finish(dir: &Path, (args, child): (Vec<String>, std::process::Child), out: &str) -> Log {
-    let o = child.wait_with_output().expect("wait for fleet");
-    let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert!(o.status.success(), "{}", describe(&a, &o));
-    let path: PathBuf = dir.join(out);
-    Log::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+use crate::util::{TempDir, finish_run, report, spawn_scenario};
 
 /// Every link out of the leader is clean on every logged tick.
 fn leader_links_are_clean(log: &Log) {
@@ -68,9 +32,9 @@ fn rms(log: &Log, vehicle: &str, t0: f64) -> f64 {
 #[test]
 fn ch4_fading_tracks_within_5_cm() {
     let dir = TempDir::new("ch4-fading");
-    let log = finish(
+    let log = finish_run(
         &dir.0,
-        spawn(&dir.0, "ch4-fading.toml", "fading.mcap", &[]),
+        spawn_scenario(&dir.0, "ch4-fading.toml", "fading.mcap", &[]),
         "fading.mcap",
     );
     assert_eq!(log.scenario.control.law, "ftcc_smc");
@@ -131,16 +95,16 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
 #[test]
 fn ch4_fading_faults_accommodates_and_halves_the_baseline_error() {
     let dir = TempDir::new("ch4-fading-faults");
-    let ft = spawn(&dir.0, "ch4-fading-faults.toml", "ft.mcap", &[]);
-    let base = spawn(
+    let ft = spawn_scenario(&dir.0, "ch4-fading-faults.toml", "ft.mcap", &[]);
+    let base = spawn_scenario(
         &dir.0,
         "ch4-fading-faults.toml",
         "base.mcap",
         &["--baseline"],
     );
     let (ft, base) = (
-        finish(&dir.0, ft, "ft.mcap"),
-        finish(&dir.0, base, "base.mcap"),
+        finish_run(&dir.0, ft, "ft.mcap"),
+        finish_run(&dir.0, base, "base.mcap"),
     );
     assert_eq!(ft.scenario.control.law, "ftcc_itsm");
     assert!(!ft.scenario.control.baseline && base.scenario.control.baseline);

@@ -1,46 +1,10 @@
 //! Chapter 5 (AFTCC) as real multi-process fleets, each done-when number of issue 5 asserted
 //! from the run's log alone; and the adaptive gain over a run ten times as long, in process.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-
 use plant::Scenario;
 use recorder::report::Log;
 
-use crate::util::{TempDir, bin, describe, root};
-
-/// `fleet run scenarios/<scenario> --out <out> [extra…]` in `dir`, spawned (not waited for).
-fn spawn(
-    dir: &Path,
-    scenario: &str,
-    out: &str,
-    extra: &[&str],
-) -> (Vec<String>, std::process::Child) {
-    let file = root()
-        .join("scenarios")
-        .join(scenario)
-        .to_string_lossy()
-        .to_string();
-    let mut args = vec!["run".to_string(), file, "--out".into(), out.into()];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    let child = Command::new(bin())
-        .args(&args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn fleet");
-    (args, child)
-}
-
-/// Wait for a run, assert it succeeded, load its log.
-fn finish(dir: &Path, (args, child): (Vec<String>, std::process::Child), out: &str) -> Log {
-    let o = child.wait_with_output().expect("wait for fleet");
-    let a: Vec<&str> = args.iter().map(String::as_str).collect();
-    assert!(o.status.success(), "{}", describe(&a, &o));
-    let path: PathBuf = dir.join(out);
-    Log::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+use crate::util::{TempDir, finish_run, root, spawn_scenario};
 
 fn rms(log: &Log, vehicle: &str, t0: f64) -> f64 {
     log.rms_error(vehicle, t0, f64::INFINITY)
@@ -143,11 +107,11 @@ fn diagnostics_name_the_adaptation(log: &Log) {
 #[test]
 fn ch5_figure8_tracks_and_halves_the_faulted_followers_baseline_error() {
     let dir = TempDir::new("ch5-figure8");
-    let adaptive = spawn(&dir.0, "ch5-figure8.toml", "aftcc.mcap", &[]);
-    let constant = spawn(&dir.0, "ch5-figure8.toml", "base.mcap", &["--baseline"]);
+    let adaptive = spawn_scenario(&dir.0, "ch5-figure8.toml", "aftcc.mcap", &[]);
+    let constant = spawn_scenario(&dir.0, "ch5-figure8.toml", "base.mcap", &["--baseline"]);
     let (log, base) = (
-        finish(&dir.0, adaptive, "aftcc.mcap"),
-        finish(&dir.0, constant, "base.mcap"),
+        finish_run(&dir.0, adaptive, "aftcc.mcap"),
+        finish_run(&dir.0, constant, "base.mcap"),
     );
     assert_eq!(log.scenario.control.law, "aftcc");
     assert!(!log.scenario.control.baseline && base.scenario.control.baseline);
@@ -178,9 +142,9 @@ fn ch5_figure8_tracks_and_halves_the_faulted_followers_baseline_error() {
 #[test]
 fn ch5_fading_disturbance_tracks_within_5_cm() {
     let dir = TempDir::new("ch5-fading-disturbance");
-    let log = finish(
+    let log = finish_run(
         &dir.0,
-        spawn(&dir.0, "ch5-fading-disturbance.toml", "fd.mcap", &[]),
+        spawn_scenario(&dir.0, "ch5-fading-disturbance.toml", "fd.mcap", &[]),
         "fd.mcap",
     );
     assert_eq!(log.scenario.control.law, "aftcc");

@@ -126,3 +126,41 @@ pub fn report(dir: &Path, log: &Path) -> serde_json::Value {
     let out = fleet_ok(dir, &["report", "--json", &l]);
     serde_json::from_slice(&out.stdout).expect("report is JSON")
 }
+
+/// `fleet run scenarios/<scenario> --out <out> [extra…]` in `dir`, spawned (not waited for), so
+/// that a test can run a scenario and its `--baseline` side by side.
+pub fn spawn_scenario(
+    dir: &Path,
+    scenario: &str,
+    out: &str,
+    extra: &[&str],
+) -> (Vec<String>, std::process::Child) {
+    let file = root()
+        .join("scenarios")
+        .join(scenario)
+        .to_string_lossy()
+        .to_string();
+    let mut args = vec!["run".to_string(), file, "--out".into(), out.into()];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let child = Command::new(bin())
+        .args(&args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn fleet");
+    (args, child)
+}
+
+/// Wait for a run from [`spawn_scenario`], assert it succeeded, load its log.
+pub fn finish_run(
+    dir: &Path,
+    (args, child): (Vec<String>, std::process::Child),
+    out: &str,
+) -> recorder::Log {
+    let o = child.wait_with_output().expect("wait for fleet");
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    assert!(o.status.success(), "{}", describe(&a, &o));
+    let path = dir.join(out);
+    recorder::Log::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
