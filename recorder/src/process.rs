@@ -352,12 +352,6 @@ fn recv_err(service: &str) -> impl FnOnce(iceoryx2::port::ReceiveError) -> BusEr
 }
 
 impl Subs {
-    /// Move everything waiting into the collector: truth, then agents, then links, then events
-    /// (events last, so that an event sent before a tick's last part is seen with it).
-    fn drain(&self, c: &mut Collector, events_only: bool) -> Result<usize, BusError> {
-        self.drain_at_most(c, events_only, usize::MAX)
-    }
-
     /// Like `drain`, but each per-tick service only while the collector has room for it
     /// ([`Collector::room`]), so the backlog stays in iceoryx2's queues and back-pressure holds
     /// the fleet to the recorder's pace.
@@ -393,43 +387,24 @@ impl Subs {
         Ok(n)
     }
 
-    /// Like `drain`, taking at most `ticks` ticks' worth of each per-tick service.
-    fn drain_at_most(
-        &self,
-        c: &mut Collector,
-        events_only: bool,
-        ticks: usize,
-    ) -> Result<usize, BusError> {
+    /// Move everything waiting into the collector, unbounded: truth, then agents, then links,
+    /// then events (last, so that an event sent before a tick's last part is seen with it).
+    fn drain(&self, c: &mut Collector, events_only: bool) -> Result<usize, BusError> {
         let mut n = 0;
         if !events_only {
-            let mut k = 0;
-            while k < ticks {
-                let Some(s) = self.truth.receive().map_err(recv_err("truth"))? else {
-                    break;
-                };
+            while let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
                 let h = *s.user_header();
                 c.add_truth(h.tick, h.t, s.payload());
                 n += 1;
-                k += 1;
             }
-            let mut k = 0;
-            while k < ticks.saturating_mul(self.agents_per_tick) {
-                let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? else {
-                    break;
-                };
+            while let Some(s) = self.agents.receive().map_err(recv_err("agent output"))? {
                 c.add_agent(s.payload());
                 n += 1;
-                k += 1;
             }
-            let mut k = 0;
-            while k < ticks {
-                let Some(s) = self.links.receive().map_err(recv_err("links"))? else {
-                    break;
-                };
+            while let Some(s) = self.links.receive().map_err(recv_err("links"))? {
                 let h = *s.user_header();
                 c.add_links(h.tick, h.t, s.payload());
                 n += 1;
-                k += 1;
             }
         }
         while let Some(s) = self.events.receive().map_err(recv_err("events"))? {
