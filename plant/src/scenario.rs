@@ -830,7 +830,110 @@ impl Scenario {
             return Err(bad("record.every_ticks", "must be ≥ 1".into()));
         }
         finite_pos("record.scene_hz", self.record.scene_hz)?;
+        // NaN passes every `<` and `>` above (and `f64::min` drops it), then poisons every state
+        // it touches without a word; an infinity does the same a step later. So every number
+        // the run computes with is finite (`control.gains` are the agents crate's to check).
+        for (key, v) in self.unchecked_numbers() {
+            if !v.is_finite() {
+                return Err(bad(&key, format!("must be a finite number, got {v}")));
+            }
+        }
         Ok(())
+    }
+
+    /// The numbers no range check of [`Self::validate`] covers, with their dotted keys.
+    fn unchecked_numbers(&self) -> Vec<(String, f64)> {
+        fn signal(key: String, s: &Signal) -> impl Iterator<Item = (String, f64)> {
+            [
+                ("constant", s.constant),
+                ("exp_amplitude", s.exp_amplitude),
+                ("exp_rate", s.exp_rate),
+                ("sin_amplitude", s.sin_amplitude),
+                ("sin_omega", s.sin_omega),
+                ("sin_phase", s.sin_phase),
+            ]
+            .into_iter()
+            .map(move |(k, v)| (format!("{key}.{k}"), v))
+        }
+        let mut out: Vec<(String, f64)> = Vec::new();
+        let put = |out: &mut Vec<(String, f64)>, key: &str, xs: &[f64]| {
+            out.extend(xs.iter().map(|&x| (key.to_string(), x)))
+        };
+        put(&mut out, "vehicle.tau_max", &self.vehicle.tau_max);
+        match &self.leader.path {
+            Path2::Circle {
+                speed,
+                omega,
+                start,
+                heading0,
+            } => {
+                put(&mut out, "leader.path.speed", &[*speed]);
+                put(&mut out, "leader.path.omega", &[*omega]);
+                put(&mut out, "leader.path.start", start);
+                put(&mut out, "leader.path.heading0", &[*heading0]);
+            }
+            Path2::Lissajous {
+                amplitude,
+                omega,
+                phase,
+                center,
+            } => {
+                put(&mut out, "leader.path.amplitude", amplitude);
+                put(&mut out, "leader.path.omega", omega);
+                put(&mut out, "leader.path.phase", phase);
+                put(&mut out, "leader.path.center", center);
+            }
+            Path2::Line {
+                start,
+                heading,
+                speed,
+            } => {
+                put(&mut out, "leader.path.start", start);
+                put(&mut out, "leader.path.heading", &[*heading]);
+                put(&mut out, "leader.path.speed", &[*speed]);
+            }
+        }
+        if let Some(i) = &self.leader.initial {
+            put(
+                &mut out,
+                "leader.initial",
+                &[i.x, i.y, i.phi_deg, i.psi_deg, i.v],
+            );
+        }
+        for f in &self.followers {
+            put(&mut out, &format!("followers[{}].offset", f.id), &f.offset);
+        }
+        for (k, p) in self.formation.iter().enumerate() {
+            put(
+                &mut out,
+                &format!("formation[{k}].slots"),
+                p.slots.as_flattened(),
+            );
+        }
+        for (k, f) in self.faults.iter().enumerate() {
+            put(&mut out, &format!("faults[{k}].end_s"), f.end_s.as_slice());
+            out.extend(signal(format!("faults[{k}].signal"), &f.signal));
+        }
+        for (k, d) in self.disturbances.iter().enumerate() {
+            out.push((format!("disturbances[{k}].start_s"), d.start_s));
+            out.extend(signal(format!("disturbances[{k}].drive"), &d.drive));
+            out.extend(signal(format!("disturbances[{k}].steering"), &d.steering));
+        }
+        for (k, f) in self.fading.iter().enumerate() {
+            out.push((format!("fading[{k}].start_s"), f.start_s));
+            if let Some(e) = f.end_s {
+                out.push((format!("fading[{k}].end_s"), e));
+            }
+        }
+        out.push(("record.trail_s".into(), self.record.trail_s));
+        out.push(("expect.settle_s".into(), self.expect.settle_s));
+        for (k, v) in [
+            ("expect.max_rms_error_m", self.expect.max_rms_error_m),
+            ("expect.min_separation_m", self.expect.min_separation_m),
+        ] {
+            out.extend(v.map(|v| (k.to_string(), v)));
+        }
+        out
     }
 }
 
