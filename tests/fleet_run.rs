@@ -19,6 +19,7 @@ const TOPICS: &[&str] = &[
     "/channel/links/2_1",
     "/events",
     "/scene",
+    "/scene/path",
     "/tf",
 ];
 

@@ -1,34 +1,20 @@
 //! The log's ground truth obeys the car's kinematics (eq. 2.2), and the in-process twin of a run
 //! gives the same numbers as the processes.
 
-use crate::util::{TempDir, fleet_ok, messages};
-
-#[derive(serde::Deserialize)]
-struct State {
-    t: f64,
-    x: f64,
-    y: f64,
-    phi: f64,
-    psi: f64,
-    v: f64,
-}
+use crate::util::{TempDir, fleet_ok};
 
 #[test]
 fn logged_truth_obeys_the_kinematics_of_eq_2_2() {
     let dir = TempDir::new("kinematics");
     fleet_ok(&dir.0, &["run", "--duration", "4", "--out", "k.mcap"]);
     let l = plant::VehicleParams::default().l;
-    for id in [1, 2] {
-        let topic = format!("/plant/vehicles/{id}/state");
-        let s: Vec<State> = messages(&dir.path("k.mcap"))
-            .into_iter()
-            .filter(|m| m.0 == topic)
-            .map(|m| serde_json::from_slice(&m.2).unwrap())
-            .collect();
+    let log = recorder::Log::load(&dir.path("k.mcap")).unwrap();
+    for id in ["1", "2"] {
+        let s = &log.states[id];
         assert!(s.len() > 3000, "{} states", s.len());
         let (mut lateral, mut yaw) = (0.0f64, 0.0f64);
         for w in s.windows(3) {
-            let (a, b, c) = (&w[0], &w[1], &w[2]);
+            let (a, b, c) = (&w[0].data, &w[1].data, &w[2].data);
             let h = c.t - a.t;
             let (xd, yd, phid) = ((c.x - a.x) / h, (c.y - a.y) / h, (c.phi - a.phi) / h);
             // No side slip: ẋ sin φ − ẏ cos φ = 0, and the speed along the heading is v.

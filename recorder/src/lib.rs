@@ -8,7 +8,8 @@
 //!   lock-step, and writes each tick once all of it is in, in a fixed order, so that the same
 //!   scenario and seed give the same log, message for message.
 //! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
-//!   ([`topics`]) and, for the eye, a 3D scene and frame tree ([`scene`], [`foxglove`]).
+//!   ([`topics`], protobuf per [`proto`]) and, for the eye, a 3D scene and frame tree
+//!   ([`scene`], [`foxglove`]).
 //! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
 //!   prints ([`report::table`]) and saves as JSON.
 //!
@@ -27,6 +28,7 @@
 pub mod error;
 pub mod foxglove;
 pub mod process;
+pub mod proto;
 pub mod report;
 pub mod scene;
 pub mod topics;

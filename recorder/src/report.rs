@@ -29,7 +29,7 @@
 //! An event is "about" a vehicle when its `vehicle` field names it or, if that is empty, when
 //! an agent of that vehicle sent it.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -39,8 +39,9 @@ use plant::scenario::{FaultKind, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
+use crate::proto;
 use crate::topics::{
-    AssignmentMsg, DiagnosticsMsg, EventMsg, LinkMsg, ReferenceMsg, StateMsg, Topic,
+    AssignmentMsg, DiagnosticsMsg, EventMsg, Layout, LinkMsg, ReferenceMsg, StateMsg, Topic,
 };
 use crate::writer::{End, Losses, META_RECORDING, META_RUN, META_SCENARIO, simulated};
 
@@ -214,6 +215,8 @@ impl Log {
                 log.counts.entry(c.topic.clone()).or_insert(0);
             }
         }
+        // Field numbers of each protobuf schema, read once from the file's own descriptors.
+        let mut numbering: HashMap<u16, HashMap<String, usize>> = HashMap::new();
         for msg in mcap::MessageStream::new(bytes).map_err(Error::mcap(path))? {
             let msg = msg.map_err(Error::mcap(path))?;
             let topic = msg.channel.topic.as_str();
@@ -222,49 +225,79 @@ impl Log {
             let bad = |e: serde_json::Error| {
                 Error::format(path, format!("{topic} message {}: {e}", msg.sequence))
             };
-            match Topic::parse(topic) {
-                Topic::State(id) => {
-                    let data = serde_json::from_slice(&msg.data).map_err(bad)?;
+            let bad_proto = |e: proto::DecodeError| {
+                Error::format(path, format!("{topic} message {}: {e}", msg.sequence))
+            };
+            let kind = Topic::parse(topic);
+            let per_tick = matches!(
+                kind,
+                Topic::State(_) | Topic::Reference(_) | Topic::Diagnostics(_) | Topic::Link(_)
+            );
+            let numbers = if per_tick {
+                let schema = msg
+                    .channel
+                    .schema
+                    .as_ref()
+                    .filter(|s| s.encoding == "protobuf" && msg.channel.message_encoding == "protobuf")
+                    .ok_or_else(|| {
+                        Error::format(
+                            path,
+                            format!(
+                                "{topic}: message encoding {:?}, expected protobuf (a log of an older fleet?)",
+                                msg.channel.message_encoding
+                            ),
+                        )
+                    })?;
+                if !numbering.contains_key(&schema.id) {
+                    let n = proto::field_numbers(&schema.name, &schema.data).map_err(|e| {
+                        Error::format(path, format!("{topic}: schema {}: {e}", schema.name))
+                    })?;
+                    numbering.insert(schema.id, n);
+                }
+                numbering.get(&schema.id)
+            } else {
+                None
+            };
+            match (kind, numbers) {
+                (Topic::State(id), Some(n)) => {
+                    let data = StateMsg::decode(&msg.data, &Layout::of(&proto::STATE, n))
+                        .map_err(bad_proto)?;
                     log.states.entry(id.into()).or_default().push(Stamped {
                         log_time_ns: ns,
                         data,
                     });
                 }
-                Topic::Reference(id) => {
-                    let data = serde_json::from_slice(&msg.data).map_err(bad)?;
+                (Topic::Reference(id), Some(n)) => {
+                    let data = ReferenceMsg::decode(&msg.data, &Layout::of(&proto::REFERENCE, n))
+                        .map_err(bad_proto)?;
                     log.references.entry(id.into()).or_default().push(Stamped {
                         log_time_ns: ns,
                         data,
                     });
                 }
-                Topic::Diagnostics(id) => {
-                    let v: serde_json::Value = serde_json::from_slice(&msg.data).map_err(bad)?;
-                    let data = DiagnosticsMsg::from_json(&v).ok_or_else(|| {
-                        Error::format(
-                            path,
-                            format!("{topic} message {}: not a diagnostics object", msg.sequence),
-                        )
-                    })?;
+                (Topic::Diagnostics(id), Some(n)) => {
+                    let data = DiagnosticsMsg::decode(&msg.data, n).map_err(bad_proto)?;
                     log.diagnostics.entry(id.into()).or_default().push(Stamped {
                         log_time_ns: ns,
                         data,
                     });
                 }
-                Topic::Link(id) => {
-                    let data = serde_json::from_slice(&msg.data).map_err(bad)?;
+                (Topic::Link(id), Some(n)) => {
+                    let data = LinkMsg::decode(&msg.data, &Layout::of(&proto::LINK, n))
+                        .map_err(bad_proto)?;
                     log.links.entry(id.into()).or_default().push(Stamped {
                         log_time_ns: ns,
                         data,
                     });
                 }
-                Topic::EventsStructured => {
+                (Topic::EventsStructured, _) => {
                     let data = serde_json::from_slice(&msg.data).map_err(bad)?;
                     log.events.push(Stamped {
                         log_time_ns: ns,
                         data,
                     });
                 }
-                Topic::Assignment => {
+                (Topic::Assignment, _) => {
                     let data = serde_json::from_slice(&msg.data).map_err(bad)?;
                     log.assignments.push(Stamped {
                         log_time_ns: ns,

@@ -2,8 +2,11 @@
 //! reference path and name labels (`/scene`), and one frame per car (`/tf`).
 //!
 //! Foxglove shows, after a seek, only the latest message of a scene topic, so every update is
-//! the whole scene: the reference path too. Coordinates are rounded to 0.1 mm (orientations to
-//! 10⁻⁶), which keeps updates small and changes nothing the eye can see.
+//! the whole of its topic's scene. The leader's reference path never changes, so it has its own
+//! topic (`/scene/path`, once per simulated second) instead of riding in every 20 Hz update,
+//! where it was half the bytes of `/scene`. Trails keep a point every [`TRAIL_STEP_S`] plus the
+//! car's current position. Coordinates are rounded to 0.1 mm (orientations to 10⁻⁶), which
+//! keeps updates small and changes nothing the eye can see.
 
 use std::collections::{BTreeMap, VecDeque};
 
@@ -45,6 +48,9 @@ pub const PATH: Color = Color {
     b: 1.00,
     a: 0.8,
 };
+
+/// Spacing of a trail's points, s: finer than this adds bytes, not shape, at the cars' speeds.
+pub const TRAIL_STEP_S: f64 = 0.1;
 
 /// Most points of the sampled reference path.
 const PATH_POINTS: usize = 1000;
@@ -100,17 +106,18 @@ fn yaw(phi: f64) -> Quaternion {
 pub struct SceneBuilder {
     virtual_leader: bool,
     trail_cap: usize,
-    trails: BTreeMap<VehicleId, VecDeque<[f64; 2]>>,
+    trail_step_ns: u64,
+    trails: BTreeMap<VehicleId, (u64, VecDeque<[f64; 2]>)>,
     health: BTreeMap<VehicleId, (f64, bool)>,
     path: Vec<Point3>,
 }
 
 impl SceneBuilder {
-    /// For this scenario: trails of `record.trail_s` at `record.scene_hz`, the leader's path
-    /// over the whole run.
+    /// For this scenario: trails of `record.trail_s`, a point every [`TRAIL_STEP_S`] (or every
+    /// update if updates are rarer), the leader's path over the whole run.
     pub fn new(s: &Scenario) -> Self {
-        let trail_cap =
-            ((s.record.trail_s * s.record.scene_hz).ceil().max(1.0) as usize).saturating_add(1);
+        let step = TRAIL_STEP_S.max(1.0 / s.record.scene_hz);
+        let trail_cap = ((s.record.trail_s / step).ceil().max(1.0) as usize).saturating_add(1);
         let n = ((s.duration_s / PATH_STEP_S).ceil() as usize).clamp(2, PATH_POINTS);
         let path = (0..=n)
             .map(|i| {
@@ -121,6 +128,7 @@ impl SceneBuilder {
         Self {
             virtual_leader: s.leader.kind == LeaderKind::Virtual,
             trail_cap,
+            trail_step_ns: (step * 1e9).round() as u64,
             trails: BTreeMap::new(),
             health: BTreeMap::new(),
             path,
@@ -162,22 +170,29 @@ impl SceneBuilder {
             let color = health_color(health, motors);
             entities.push(car_entity(ts, &name, s.x, s.y, s.phi, color, &name));
             transforms.push(frame(ts, &name, s.x, s.y, s.phi));
-            let trail = self.trails.entry(s.vehicle).or_default();
-            trail.push_back([s.x, s.y]);
-            while trail.len() > self.trail_cap {
-                trail.pop_front();
+            let (last, trail) = self
+                .trails
+                .entry(s.vehicle)
+                .or_insert((0, VecDeque::new()));
+            if trail.is_empty() || ns >= *last + self.trail_step_ns {
+                *last = ns;
+                trail.push_back([s.x, s.y]);
+                while trail.len() > self.trail_cap {
+                    trail.pop_front();
+                }
             }
             let mut e = SceneEntity::new(ts, WORLD_FRAME, &format!("trail_{name}"));
             e.lines.push(line(
-                trail.iter().map(|p| point(p[0], p[1], 0.005)).collect(),
+                trail
+                    .iter()
+                    .chain(std::iter::once(&[s.x, s.y]))
+                    .map(|p| point(p[0], p[1], 0.005))
+                    .collect(),
                 0.02,
                 color.alpha(0.6),
             ));
             entities.push(e);
         }
-        let mut e = SceneEntity::new(ts, WORLD_FRAME, "reference_path");
-        e.lines.push(line(self.path.clone(), 0.015, PATH));
-        entities.push(e);
         (
             SceneUpdate {
                 deletions: Vec::new(),
@@ -185,6 +200,18 @@ impl SceneBuilder {
             },
             FrameTransforms { transforms },
         )
+    }
+}
+
+impl SceneBuilder {
+    /// The leader's reference path as a scene of its own (`/scene/path`) at log time `ns`.
+    pub fn path_update(&self, ns: u64) -> SceneUpdate {
+        let mut e = SceneEntity::new(Timestamp::from_nanos(ns), WORLD_FRAME, "reference_path");
+        e.lines.push(line(self.path.clone(), 0.015, PATH));
+        SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![e],
+        }
     }
 }
 

@@ -1,28 +1,35 @@
-//! The fleet's own topics: their names, the JSON messages on them and their JSON schemas.
+//! The fleet's own topics: their names, their messages and how they are encoded.
 //!
 //! Vehicles are named as in the thesis ([`plant::bus::vehicle_name`]): `L` for the leader, `1`…`N`
 //! for the followers. Units: m, rad, s, m/s, rad/s, N·m; world frame as in [`plant::scenario`].
 //!
-//! | topic | message | when |
-//! | --- | --- | --- |
-//! | `/plant/vehicles/<id>/state` | [`StateMsg`] | every `record.every_ticks` ticks, simulated cars only |
-//! | `/agents/<id>/reference` | [`ReferenceMsg`] | same ticks, every agent |
-//! | `/agents/<id>/diagnostics` | [`DiagnosticsMsg`] | same ticks, every agent |
-//! | `/agents/<id>/error` | [`ErrorMsg`] | same ticks, simulated cars: truth − reference |
-//! | `/channel/links/<from>_<to>` | [`LinkMsg`] | same ticks, every link |
-//! | `/events` | [`crate::foxglove::Log`] | every event |
-//! | `/events/structured` | [`EventMsg`] | every event, beside `/events` |
-//! | `/formation/assignment` | [`AssignmentMsg`] | every re-assignment a car solved (eq. 3.50), one per solver |
-//! | `/scene` | [`crate::foxglove::SceneUpdate`] | `record.scene_hz` |
-//! | `/tf` | [`crate::foxglove::FrameTransforms`] | `record.scene_hz` |
+//! | topic | message | encoding | when |
+//! | --- | --- | --- | --- |
+//! | `/plant/vehicles/<id>/state` | [`StateMsg`] | protobuf `fleet.VehicleState` | every `record.every_ticks` ticks, simulated cars only |
+//! | `/agents/<id>/reference` | [`ReferenceMsg`] | protobuf `fleet.Reference` | same ticks, every agent |
+//! | `/agents/<id>/diagnostics` | [`DiagnosticsMsg`] | protobuf `fleet.Diagnostics_<law>` | same ticks, every agent |
+//! | `/agents/<id>/error` | [`ErrorMsg`] | protobuf `fleet.TrackingError` | same ticks, simulated cars: truth − reference |
+//! | `/channel/links/<from>_<to>` | [`LinkMsg`] | protobuf `fleet.Link` | same ticks, every link |
+//! | `/events` | [`crate::foxglove::Log`] | JSON `foxglove.Log` | every event |
+//! | `/events/structured` | [`EventMsg`] | JSON `fleet.Event` | every event, beside `/events` |
+//! | `/formation/assignment` | [`AssignmentMsg`] | JSON `fleet.Assignment` | every re-assignment a car solved (eq. 3.50), one per solver |
+//! | `/scene` | [`crate::foxglove::SceneUpdate`] | JSON `foxglove.SceneUpdate` | `record.scene_hz` |
+//! | `/scene/path` | [`crate::foxglove::SceneUpdate`] | JSON `foxglove.SceneUpdate` | every simulated second |
+//! | `/tf` | [`crate::foxglove::FrameTransforms`] | JSON `foxglove.FrameTransforms` | `record.scene_hz` |
 //!
-//! Numbers that are not finite are written as JSON `null` and read back as NaN.
+//! The per-tick topics are protobuf ([`crate::proto`] says why); their field tables are there.
+//! Numbers that are not finite are written as they are in protobuf, and as JSON `null` (read
+//! back as NaN) in the JSON topics.
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::json;
 
-/// Foxglove scene.
+use crate::proto::{self, DecodeError, Decoded, Encoder, KINEMATICS};
+
+/// Foxglove scene: the cars, their trails and labels.
 pub const SCENE: &str = "/scene";
+/// Foxglove scene: the leader's reference path, once per simulated second.
+pub const SCENE_PATH: &str = "/scene/path";
 /// Frame transforms.
 pub const TF: &str = "/tf";
 /// Events as foxglove.Log.
@@ -107,7 +114,7 @@ impl<'a> Topic<'a> {
             EVENTS => Self::Events,
             EVENTS_STRUCTURED => Self::EventsStructured,
             ASSIGNMENT => Self::Assignment,
-            SCENE => Self::Scene,
+            SCENE | SCENE_PATH => Self::Scene,
             TF => Self::Tf,
             _ => Self::Other,
         }
@@ -271,32 +278,72 @@ impl Serialize for DiagnosticsMsg {
 }
 
 impl DiagnosticsMsg {
-    /// Read back from the JSON of a message (fields in any order; the other keys become
-    /// `values`, sorted by key whatever the JSON map type keeps).
-    pub fn from_json(v: &serde_json::Value) -> Option<Self> {
-        let obj = v.as_object()?;
-        let num = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-        let pair = |k: &str| -> [f64; 2] {
-            let a = obj.get(k).and_then(|x| x.as_array());
-            [0, 1].map(|i| a.and_then(|a| a.get(i)).map_or(f64::NAN, num))
-        };
-        let mut values: Vec<(String, f64)> = obj
+    /// Append the protobuf bytes of a diagnostics message to `buf` without building one: the
+    /// fixed head, then `values` as fields 7, 8, … (the recorder's hot path).
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_parts(
+        buf: &mut Vec<u8>,
+        t: f64,
+        health: f64,
+        fault_estimate: [f64; 2],
+        slot: i32,
+        tau: [f64; 2],
+        motors_on: bool,
+        values: &[f64],
+    ) {
+        let mut e = Encoder::new(buf, &proto::DIAGNOSTICS_HEAD);
+        e.double(t)
+            .double(health)
+            .doubles(&fault_estimate)
+            .int32(slot)
+            .doubles(&tau)
+            .bool(motors_on);
+        for v in values {
+            e.double(*v);
+        }
+    }
+    /// Append the protobuf bytes of this message to `buf`.
+    pub fn encode(&self, buf: &mut Vec<u8>) {
+        let values: Vec<f64> = self.values.iter().map(|(_, v)| *v).collect();
+        Self::encode_parts(
+            buf,
+            self.t,
+            self.health,
+            self.fault_estimate,
+            self.slot,
+            self.tau,
+            self.motors_on,
+            &values,
+        );
+    }
+    /// Read a message whose schema numbers its fields `numbers` (the fixed ones by name, every
+    /// other field a named entry, in number order).
+    pub fn decode(
+        bytes: &[u8],
+        numbers: &std::collections::HashMap<String, usize>,
+    ) -> Result<Self, DecodeError> {
+        let d = Decoded::parse(bytes)?;
+        let n = |k: &str| numbers.get(k).copied().unwrap_or(0);
+        let mut named: Vec<(&String, usize)> = numbers
             .iter()
             .filter(|(k, _)| !DIAG_FIXED.contains(&k.as_str()))
-            .map(|(k, x)| (k.clone(), num(x)))
+            .map(|(k, n)| (k, *n))
             .collect();
-        values.sort_by(|a, b| a.0.cmp(&b.0));
-        Some(Self {
-            t: num(obj.get("t")?),
-            health: obj.get("health").map_or(f64::NAN, num),
-            fault_estimate: pair("fault_estimate"),
-            slot: obj.get("slot").and_then(|x| x.as_i64()).unwrap_or(-1) as i32,
-            tau: pair("tau"),
-            motors_on: obj
-                .get("motors_on")
-                .and_then(|x| x.as_bool())
-                .unwrap_or(true),
-            values,
+        named.sort_by_key(|(_, n)| *n);
+        Ok(Self {
+            t: d.double(n("t")),
+            health: d.double(n("health")),
+            fault_estimate: d.pair(n("fault_estimate")),
+            slot: d.int32(n("slot"), -1),
+            tau: d.pair(n("tau")),
+            motors_on: d.bool(n("motors_on"), true),
+            // Only the entries the agent sent: a law with fewer entries than the schema's
+            // leaves the rest out.
+            values: named
+                .into_iter()
+                .filter(|(_, i)| d.has(*i))
+                .map(|(k, i)| (k.clone(), d.double(i)))
+                .collect(),
         })
     }
     /// The value of a named entry.
@@ -357,6 +404,156 @@ pub struct LinkMsg {
     pub sent: Kinematics,
     /// What the receiver got.
     pub received: Kinematics,
+}
+
+/// Field numbers of a message as its log's own schema gives them, for reading logs written by
+/// another build: position `i` of the table → the number to read (0: the log lacks it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout(Vec<usize>);
+
+impl Layout {
+    /// This build's numbering of `table`.
+    pub fn native(table: &proto::Table) -> Self {
+        Self((1..=table.fields.len()).collect())
+    }
+    /// The numbering of `table` in a schema whose fields are numbered `numbers`.
+    pub fn of(table: &proto::Table, numbers: &std::collections::HashMap<String, usize>) -> Self {
+        Self(
+            table
+                .fields
+                .iter()
+                .map(|f| numbers.get(f.name).copied().unwrap_or(0))
+                .collect(),
+        )
+    }
+    fn n(&self, i: usize) -> usize {
+        self.0.get(i).copied().unwrap_or(0)
+    }
+}
+
+impl StateMsg {
+    /// Append the protobuf bytes of this message to `buf`.
+    pub fn encode(&self, buf: &mut Vec<u8>) {
+        Encoder::new(buf, proto::STATE.fields)
+            .double(self.t)
+            .double(self.x)
+            .double(self.y)
+            .double(self.phi)
+            .double(self.psi)
+            .double(self.v)
+            .double(self.w)
+            .doubles(&self.tau_cmd)
+            .doubles(&self.tau_applied)
+            .doubles(&self.disturbance)
+            .bool(self.alive)
+            .bool(self.deadline_missed);
+    }
+    /// Read a message numbered by `l`.
+    pub fn decode(bytes: &[u8], l: &Layout) -> Result<Self, DecodeError> {
+        let d = Decoded::parse(bytes)?;
+        Ok(Self {
+            t: d.double(l.n(0)),
+            x: d.double(l.n(1)),
+            y: d.double(l.n(2)),
+            phi: d.double(l.n(3)),
+            psi: d.double(l.n(4)),
+            v: d.double(l.n(5)),
+            w: d.double(l.n(6)),
+            tau_cmd: d.pair(l.n(7)),
+            tau_applied: d.pair(l.n(8)),
+            disturbance: d.pair(l.n(9)),
+            alive: d.bool(l.n(10), true),
+            deadline_missed: d.bool(l.n(11), false),
+        })
+    }
+}
+
+impl ReferenceMsg {
+    /// Append the protobuf bytes of this message to `buf`.
+    pub fn encode(&self, buf: &mut Vec<u8>) {
+        Encoder::new(buf, proto::REFERENCE.fields)
+            .double(self.t)
+            .double(self.x)
+            .double(self.y)
+            .double(self.heading);
+    }
+    /// Read a message numbered by `l`.
+    pub fn decode(bytes: &[u8], l: &Layout) -> Result<Self, DecodeError> {
+        let d = Decoded::parse(bytes)?;
+        Ok(Self {
+            t: d.double(l.n(0)),
+            x: d.double(l.n(1)),
+            y: d.double(l.n(2)),
+            heading: d.double(l.n(3)),
+        })
+    }
+}
+
+impl ErrorMsg {
+    /// Append the protobuf bytes of this message to `buf`.
+    pub fn encode(&self, buf: &mut Vec<u8>) {
+        Encoder::new(buf, proto::ERROR.fields)
+            .double(self.t)
+            .double(self.ex)
+            .double(self.ey)
+            .double(self.distance);
+    }
+    /// Read a message numbered by `l`.
+    pub fn decode(bytes: &[u8], l: &Layout) -> Result<Self, DecodeError> {
+        let d = Decoded::parse(bytes)?;
+        Ok(Self {
+            t: d.double(l.n(0)),
+            ex: d.double(l.n(1)),
+            ey: d.double(l.n(2)),
+            distance: d.double(l.n(3)),
+        })
+    }
+}
+
+impl Kinematics {
+    fn encode(&self, e: &mut Encoder<'_>) {
+        e.double(self.x)
+            .double(self.y)
+            .double(self.phi)
+            .double(self.v)
+            .double(self.w);
+    }
+    fn decode(d: &Decoded<'_>) -> Self {
+        Self {
+            x: d.double(1),
+            y: d.double(2),
+            phi: d.double(3),
+            v: d.double(4),
+            w: d.double(5),
+        }
+    }
+}
+
+impl LinkMsg {
+    /// Append the protobuf bytes of this message to `buf`.
+    pub fn encode(&self, buf: &mut Vec<u8>) {
+        Encoder::new(buf, proto::LINK.fields)
+            .double(self.t)
+            .double(self.delta)
+            .double(self.delta_mean)
+            .bool(self.faded)
+            .bool(self.valid)
+            .message(&KINEMATICS, |e| self.sent.encode(e))
+            .message(&KINEMATICS, |e| self.received.encode(e));
+    }
+    /// Read a message numbered by `l` (its nested kinematics numbered as this build's).
+    pub fn decode(bytes: &[u8], l: &Layout) -> Result<Self, DecodeError> {
+        let d = Decoded::parse(bytes)?;
+        Ok(Self {
+            t: d.double(l.n(0)),
+            delta: d.double(l.n(1)),
+            delta_mean: d.double(l.n(2)),
+            faded: d.bool(l.n(3), false),
+            valid: d.bool(l.n(4), true),
+            sent: Kinematics::decode(&d.message(l.n(5))?),
+            received: Kinematics::decode(&d.message(l.n(6))?),
+        })
+    }
 }
 
 /// An event with its fields (`/events/structured`).
@@ -445,14 +642,6 @@ fn num(desc: &str) -> serde_json::Value {
     json!({"type": NUM, "description": desc})
 }
 
-fn pair(desc: &str) -> serde_json::Value {
-    json!({"type": "array", "items": {"type": NUM}, "minItems": 2, "maxItems": 2, "description": desc})
-}
-
-fn boolean(desc: &str) -> serde_json::Value {
-    json!({"type": "boolean", "description": desc})
-}
-
 fn object(
     title: &str,
     description: &str,
@@ -471,159 +660,12 @@ fn object(
 
 /// Schema names of the fleet's topics.
 pub mod schema_name {
-    /// [`super::StateMsg`].
-    pub const STATE: &str = "fleet.VehicleState";
-    /// [`super::ReferenceMsg`].
-    pub const REFERENCE: &str = "fleet.Reference";
-    /// [`super::ErrorMsg`].
-    pub const ERROR: &str = "fleet.TrackingError";
-    /// [`super::DiagnosticsMsg`].
-    pub const DIAGNOSTICS: &str = "fleet.Diagnostics";
-    /// [`super::LinkMsg`].
-    pub const LINK: &str = "fleet.Link";
+    //! Protobuf schemas are named by their message (`fleet.VehicleState`, …,
+    //! [`crate::proto::diagnostics_name`]); these are the JSON ones.
     /// [`super::EventMsg`].
     pub const EVENT: &str = "fleet.Event";
     /// [`super::AssignmentMsg`].
     pub const ASSIGNMENT: &str = "fleet.Assignment";
-}
-
-/// JSON schema of [`StateMsg`].
-pub fn state_schema() -> String {
-    let fields = [
-        ("t", num("t_k, simulation time, s")),
-        ("x", num("x, rear-axle midpoint, m, world frame")),
-        ("y", num("y, m, world frame")),
-        ("phi", num("φ, heading, rad, CCW from x")),
-        ("psi", num("ψ, steering angle, rad, left positive")),
-        ("v", num("v, speed, m/s")),
-        ("w", num("w = ψ̇, steering rate, rad/s")),
-        ("tau_cmd", pair("τ_N commanded (drive, steering), N·m")),
-        (
-            "tau_applied",
-            pair("τ delivered after faults and saturation (drive, steering), N·m"),
-        ),
-        (
-            "disturbance",
-            pair("d, external disturbance on ω̄̇ (eq. 5.2)"),
-        ),
-        ("alive", boolean("motors on")),
-        (
-            "deadline_missed",
-            boolean("its controller missed this tick's deadline"),
-        ),
-    ];
-    let req: Vec<&str> = fields.iter().map(|f| f.0).collect();
-    object(
-        schema_name::STATE,
-        "A car's true state at t_k, before measurement noise",
-        &fields,
-        &req,
-    )
-}
-
-/// JSON schema of [`ReferenceMsg`].
-pub fn reference_schema() -> String {
-    let fields = [
-        ("t", num("t_k, s")),
-        ("x", num("x, m, world frame")),
-        ("y", num("y, m, world frame")),
-        ("heading", num("heading, rad, CCW from x")),
-    ];
-    object(
-        schema_name::REFERENCE,
-        "Where the agent's car should be at t_k",
-        &fields,
-        &["t", "x", "y", "heading"],
-    )
-}
-
-/// JSON schema of [`ErrorMsg`].
-pub fn error_schema() -> String {
-    let fields = [
-        ("t", num("t_k, s")),
-        ("ex", num("x − x_ref, m")),
-        ("ey", num("y − y_ref, m")),
-        ("distance", num("position error |(ex, ey)|, m")),
-    ];
-    object(
-        schema_name::ERROR,
-        "A simulated car's true position minus its agent's reference",
-        &fields,
-        &["t", "ex", "ey", "distance"],
-    )
-}
-
-/// JSON schema of [`DiagnosticsMsg`] for an agent whose entries are named `keys`.
-pub fn diagnostics_schema(law: &str, keys: &[String]) -> String {
-    let mut fields = vec![
-        ("t", num("t_k, s")),
-        (
-            "health",
-            num("1 healthy, (0, 1) accommodating a partial fault, 0 excluded"),
-        ),
-        (
-            "fault_estimate",
-            pair("estimate of its additive actuator fault (drive, steering), N·m"),
-        ),
-        (
-            "slot",
-            json!({"type": "integer", "description": "formation slot held (−1 none)"}),
-        ),
-        ("tau", pair("τ_N commanded (drive, steering), N·m")),
-        ("motors_on", boolean("it keeps its motors on")),
-    ];
-    let descs: Vec<String> = (0..keys.len())
-        .map(|i| format!("diag[{i}] of law `{law}`"))
-        .collect();
-    for (k, d) in keys.iter().zip(&descs) {
-        fields.push((k.as_str(), num(d)));
-    }
-    object(
-        schema_name::DIAGNOSTICS,
-        "An agent's internals at t_k",
-        &fields,
-        &DIAG_FIXED,
-    )
-}
-
-/// JSON schema of [`LinkMsg`].
-pub fn link_schema() -> String {
-    let kin = |desc: &str| {
-        json!({
-            "type": "object",
-            "description": desc,
-            "properties": {
-                "x": {"type": NUM, "description": "x, m"},
-                "y": {"type": NUM, "description": "y, m"},
-                "phi": {"type": NUM, "description": "φ, rad"},
-                "v": {"type": NUM, "description": "v, m/s"},
-                "w": {"type": NUM, "description": "w, rad/s"},
-            },
-            "required": ["x", "y", "phi", "v", "w"],
-        })
-    };
-    let fields = [
-        ("t", num("t_k, s")),
-        (
-            "delta",
-            num("δ_ji, the fading factor applied (1 on clean links)"),
-        ),
-        ("delta_mean", num("δ*, the mean the receiver knows")),
-        ("faded", boolean("a fading schedule acted on this link")),
-        (
-            "valid",
-            boolean("the sender's broadcast of this tick reached the channel"),
-        ),
-        ("sent", kin("what the sender sent")),
-        ("received", kin("what the receiver got")),
-    ];
-    let req: Vec<&str> = fields.iter().map(|f| f.0).collect();
-    object(
-        schema_name::LINK,
-        "One directed vehicle-to-vehicle link at t_k",
-        &fields,
-        &req,
-    )
 }
 
 /// JSON schema of [`AssignmentMsg`].
@@ -750,53 +792,95 @@ mod tests {
     }
 
     #[test]
-    fn schemas_are_json() {
-        for s in [
-            state_schema(),
-            reference_schema(),
-            error_schema(),
-            diagnostics_schema("x", &diag_keys("x")),
-            link_schema(),
-            event_schema(),
-            assignment_schema(),
-        ] {
+    fn json_schemas_are_json() {
+        for s in [event_schema(), assignment_schema()] {
             let v: serde_json::Value = serde_json::from_str(&s).unwrap();
             assert!(v["title"].as_str().unwrap().starts_with("fleet."));
         }
     }
 
     #[test]
-    fn non_finite_numbers_come_back_as_nan() {
-        let m = ReferenceMsg {
+    fn per_tick_messages_round_trip_through_protobuf() {
+        let s = StateMsg {
             t: 1.0,
-            x: f64::NAN,
-            y: f64::INFINITY,
-            heading: 0.0,
+            x: -0.5,
+            y: f64::NAN,
+            phi: 3.0,
+            psi: -0.1,
+            v: 1.2,
+            w: f64::INFINITY,
+            tau_cmd: [0.1, -0.2],
+            tau_applied: [0.0, -0.2],
+            disturbance: [0.0, 0.0],
+            alive: false,
+            deadline_missed: true,
         };
-        let text = serde_json::to_string(&m).unwrap();
-        assert_eq!(text, r#"{"t":1.0,"x":null,"y":null,"heading":0.0}"#);
-        let back: ReferenceMsg = serde_json::from_str(&text).unwrap();
-        assert!(back.x.is_nan() && back.y.is_nan());
+        let mut buf = Vec::new();
+        s.encode(&mut buf);
+        let back = StateMsg::decode(&buf, &Layout::native(&proto::STATE)).unwrap();
+        assert!(back.y.is_nan());
+        assert_eq!((back.x, back.w, back.tau_cmd, back.alive), (s.x, s.w, s.tau_cmd, false));
+        assert!(back.deadline_missed);
+
+        let k = Kinematics {
+            x: 1.0,
+            y: 2.0,
+            phi: 0.5,
+            v: 1.1,
+            w: 0.0,
+        };
+        let l = LinkMsg {
+            t: 2.0,
+            delta: 0.45,
+            delta_mean: 0.5,
+            faded: true,
+            valid: true,
+            sent: k,
+            received: Kinematics { x: 0.45, ..k },
+        };
+        buf.clear();
+        l.encode(&mut buf);
+        assert_eq!(LinkMsg::decode(&buf, &Layout::native(&proto::LINK)).unwrap(), l);
     }
 
     #[test]
-    fn diagnostics_keep_field_order() {
+    fn a_log_is_read_by_its_own_numbering() {
+        // A schema that numbers `heading` 1 and `t` 4 (a reordered table of another build).
+        let numbers = std::collections::HashMap::from([
+            ("heading".to_string(), 1),
+            ("x".to_string(), 2),
+            ("y".to_string(), 3),
+            ("t".to_string(), 4),
+        ]);
+        let mut buf = Vec::new();
+        ReferenceMsg {
+            t: 9.0,
+            x: 1.0,
+            y: 2.0,
+            heading: 0.25,
+        }
+        .encode(&mut buf);
+        let back = ReferenceMsg::decode(&buf, &Layout::of(&proto::REFERENCE, &numbers)).unwrap();
+        assert_eq!((back.t, back.heading), (0.25, 9.0));
+    }
+
+    #[test]
+    fn diagnostics_keep_their_names_and_order() {
         let d = DiagnosticsMsg {
             t: 0.5,
             health: 1.0,
             fault_estimate: [0.0, 0.1],
-            slot: 2,
+            slot: -1,
             tau: [1.0, -1.0],
             motors_on: true,
             values: vec![("s".into(), 3.0), ("a".into(), 4.0)],
         };
-        let text = serde_json::to_string(&d).unwrap();
-        assert_eq!(
-            text,
-            r#"{"t":0.5,"health":1.0,"fault_estimate":[0.0,0.1],"slot":2,"tau":[1.0,-1.0],"motors_on":true,"s":3.0,"a":4.0}"#
-        );
-        let back = DiagnosticsMsg::from_json(&serde_json::from_str(&text).unwrap()).unwrap();
-        assert_eq!(back.get("s"), Some(3.0));
-        assert_eq!(back.slot, 2);
+        let mut buf = Vec::new();
+        d.encode(&mut buf);
+        let (name, data) = proto::diagnostics_schema("x", &["s".into(), "a".into()]);
+        let numbers = proto::field_numbers(&name, &data).unwrap();
+        let back = DiagnosticsMsg::decode(&buf, &numbers).unwrap();
+        assert_eq!(back, d);
+        assert_eq!(back.get("a"), Some(4.0));
     }
 }

@@ -1,9 +1,10 @@
 //! The MCAP writer: one file per run, chunked, zstd-compressed, with message indexes and a
 //! summary, readable by Foxglove and by the official MCAP readers.
 //!
-//! Every channel carries JSON (`json` message encoding) described by a JSON schema (`jsonschema`
-//! schema encoding): Foxglove's own for `/scene`, `/tf` and `/events`, the fleet's for the rest
-//! (see [`crate::topics`]). Log time and publish time are both simulation time in ns, t_k = k T_c
+//! The per-tick topics (state, reference, diagnostics, error, links) carry protobuf (`protobuf`
+//! message encoding over a `protobuf` schema holding a `FileDescriptorSet`, see [`crate::proto`]);
+//! the rest carry JSON (`json` over `jsonschema`): Foxglove's own schemas for `/scene`, `/tf` and
+//! `/events`, the fleet's for events and assignments (see [`crate::topics`]). Log time and publish time are both simulation time in ns, t_k = k T_c
 //! for per-tick data and the event's own time for events.
 //!
 //! Nothing from the wall clock, the machine or the process enters the file: the same inputs
@@ -16,7 +17,7 @@
 //!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `link_gaps`, `incomplete_buckets`,
 //!   `late_samples`, `out_of_range`).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -32,6 +33,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::foxglove::{self, Timestamp};
+use crate::proto;
 use crate::scene::SceneBuilder;
 use crate::topics::{
     self, AssignmentMsg, DiagnosticsMsg, ErrorMsg, EventMsg, Kinematics, LinkMsg, ReferenceMsg,
@@ -168,14 +170,19 @@ pub struct LogWriter<W: Write + Seek> {
     schema_error: u16,
     schema_link: u16,
     vehicles: BTreeMap<VehicleId, VehicleChannels>,
-    diag_keys: BTreeMap<VehicleId, Vec<String>>,
     links: BTreeMap<(VehicleId, VehicleId), u16>,
     events: u16,
     events_structured: u16,
     assignment: u16,
     scene_channel: u16,
+    path_channel: u16,
+    path_every: u64,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
+    /// Schemas whose channels carry protobuf.
+    protobuf: BTreeSet<u16>,
+    /// One diagnostics schema per law.
+    diag_schemas: BTreeMap<String, u16>,
     written: BTreeMap<u16, (u32, u64)>,
     scene: SceneBuilder,
     ticks_written: u64,
@@ -310,23 +317,26 @@ impl<W: Write + Seek> LogWriter<W> {
             schema_error: 0,
             schema_link: 0,
             vehicles: BTreeMap::new(),
-            diag_keys: BTreeMap::new(),
             links: BTreeMap::new(),
             events: 0,
             events_structured: 0,
             assignment: 0,
             scene_channel: 0,
+            path_channel: 0,
+            path_every: ((1.0 / scenario.timing.control_period_s).round() as u64).max(1),
             tf_channel: 0,
             topic_of: BTreeMap::new(),
+            protobuf: BTreeSet::new(),
+            diag_schemas: BTreeMap::new(),
             written: BTreeMap::new(),
             scene: SceneBuilder::new(scenario),
             ticks_written: 0,
             buf: Vec::with_capacity(1 << 16),
         };
-        w.schema_state = w.schema(schema_name::STATE, &topics::state_schema())?;
-        w.schema_reference = w.schema(schema_name::REFERENCE, &topics::reference_schema())?;
-        w.schema_error = w.schema(schema_name::ERROR, &topics::error_schema())?;
-        w.schema_link = w.schema(schema_name::LINK, &topics::link_schema())?;
+        w.schema_state = w.proto_schema(proto::schema(&proto::STATE))?;
+        w.schema_reference = w.proto_schema(proto::schema(&proto::REFERENCE))?;
+        w.schema_error = w.proto_schema(proto::schema(&proto::ERROR))?;
+        w.schema_link = w.proto_schema(proto::schema(&proto::LINK))?;
         // Channels in a fixed order: per vehicle by id its state (cars), reference,
         // diagnostics and error (cars); the links in the scenario's order; events; assignments; scene.
         let ids = scenario.vehicle_ids();
@@ -344,6 +354,7 @@ impl<W: Write + Seek> LogWriter<W> {
         w.assignment = w.channel(asg, topics::ASSIGNMENT, BTreeMap::new())?;
         let scene = w.schema(foxglove::SCENE_UPDATE, foxglove::SCENE_UPDATE_SCHEMA)?;
         w.scene_channel = w.channel(scene, topics::SCENE, BTreeMap::new())?;
+        w.path_channel = w.channel(scene, topics::SCENE_PATH, BTreeMap::new())?;
         let tf = w.schema(
             foxglove::FRAME_TRANSFORMS,
             foxglove::FRAME_TRANSFORMS_SCHEMA,
@@ -358,15 +369,29 @@ impl<W: Write + Seek> LogWriter<W> {
             .map_err(Error::mcap(&self.path))
     }
 
+    fn proto_schema(&mut self, (name, data): (String, Vec<u8>)) -> Result<u16, Error> {
+        let id = self
+            .mcap
+            .add_schema(&name, "protobuf", &data)
+            .map_err(Error::mcap(&self.path))?;
+        self.protobuf.insert(id);
+        Ok(id)
+    }
+
     fn channel(
         &mut self,
         schema: u16,
         topic: &str,
         metadata: BTreeMap<String, String>,
     ) -> Result<u16, Error> {
+        let encoding = if self.protobuf.contains(&schema) {
+            "protobuf"
+        } else {
+            "json"
+        };
         let id = self
             .mcap
-            .add_channel(schema, topic, "json", &metadata)
+            .add_channel(schema, topic, encoding, &metadata)
             .map_err(Error::mcap(&self.path))?;
         self.topic_of.insert(id, topic.into());
         self.written.entry(id).or_insert((0, 0));
@@ -417,10 +442,14 @@ impl<W: Write + Seek> LogWriter<W> {
             BTreeMap::new(),
         )?;
         let keys = topics::diag_keys(&law);
-        let schema = self.schema(
-            schema_name::DIAGNOSTICS,
-            &topics::diagnostics_schema(&law, &keys),
-        )?;
+        let schema = match self.diag_schemas.get(&law) {
+            Some(&s) => s,
+            None => {
+                let s = self.proto_schema(proto::diagnostics_schema(&law, &keys))?;
+                self.diag_schemas.insert(law.clone(), s);
+                s
+            }
+        };
         let meta = BTreeMap::from([("law".to_string(), law.clone())]);
         let diagnostics = self.channel(schema, &topics::diagnostics(&name), meta)?;
         let error = if car {
@@ -435,7 +464,6 @@ impl<W: Write + Seek> LogWriter<W> {
             error,
         };
         self.vehicles.insert(id, v);
-        self.diag_keys.insert(id, keys);
         Ok(v)
     }
 
@@ -456,6 +484,23 @@ impl<W: Write + Seek> LogWriter<W> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, msg)
             .map_err(|e| Error::format(&self.path, format!("encoding a message: {e}")))?;
+        self.put_buf(channel, ns)
+    }
+
+    /// Write a protobuf message that `encode` appends to the (cleared) buffer.
+    fn put_proto(
+        &mut self,
+        channel: u16,
+        ns: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), Error> {
+        self.buf.clear();
+        encode(&mut self.buf);
+        self.put_buf(channel, ns)
+    }
+
+    /// Write the buffer as one message.
+    fn put_buf(&mut self, channel: u16, ns: u64) -> Result<(), Error> {
         let entry = self.written.entry(channel).or_insert((0, 0));
         let header = MessageHeader {
             channel_id: channel,
@@ -499,7 +544,9 @@ impl<W: Write + Seek> LogWriter<W> {
                     alive: s.flags & truth_flags::MOTORS_ON != 0,
                     deadline_missed: s.flags & truth_flags::DEADLINE_MISSED != 0,
                 };
-                self.put(ch.state.expect("a car has a state channel"), ns, &msg)?;
+                self.put_proto(ch.state.expect("a car has a state channel"), ns, |b| {
+                    msg.encode(b)
+                })?;
             }
             let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
             agents.sort_by_key(|a| a.vehicle);
@@ -507,44 +554,36 @@ impl<W: Write + Seek> LogWriter<W> {
                 let car = cars.iter().find(|s| s.vehicle == a.vehicle);
                 let ch = self.vehicle(a.vehicle, None, car.is_some())?;
                 let [x, y, heading] = a.reference;
-                self.put(
-                    ch.reference,
-                    ns,
-                    &ReferenceMsg {
-                        t: d.t,
-                        x,
-                        y,
-                        heading,
-                    },
-                )?;
-                let keys = &self.diag_keys[&a.vehicle];
-                let n = (a.n_diag as usize).min(a.diag.len());
-                let msg = DiagnosticsMsg {
+                let reference = ReferenceMsg {
                     t: d.t,
-                    health: a.state.health,
-                    fault_estimate: a.state.fault_estimate,
-                    slot: a.state.slot,
-                    tau: a.tau,
-                    motors_on: a.motors_on != 0,
-                    values: keys
-                        .iter()
-                        .zip(&a.diag[..n])
-                        .map(|(k, v)| (k.clone(), *v))
-                        .collect(),
+                    x,
+                    y,
+                    heading,
                 };
-                self.put(ch.diagnostics, ns, &msg)?;
+                self.put_proto(ch.reference, ns, |b| reference.encode(b))?;
+                // The schema names every entry of `diag` (diag_keys); only the used ones are sent.
+                let n = (a.n_diag as usize).min(a.diag.len());
+                self.put_proto(ch.diagnostics, ns, |b| {
+                    DiagnosticsMsg::encode_parts(
+                        b,
+                        d.t,
+                        a.state.health,
+                        a.state.fault_estimate,
+                        a.state.slot,
+                        a.tau,
+                        a.motors_on != 0,
+                        &a.diag[..n],
+                    )
+                })?;
                 if let (Some(s), Some(ech)) = (car, ch.error) {
                     let (ex, ey) = (s.x - x, s.y - y);
-                    self.put(
-                        ech,
-                        ns,
-                        &ErrorMsg {
-                            t: d.t,
-                            ex,
-                            ey,
-                            distance: ex.hypot(ey),
-                        },
-                    )?;
+                    let error = ErrorMsg {
+                        t: d.t,
+                        ex,
+                        ey,
+                        distance: ex.hypot(ey),
+                    };
+                    self.put_proto(ech, ns, |b| error.encode(b))?;
                 }
             }
             for l in d.links {
@@ -558,7 +597,7 @@ impl<W: Write + Seek> LogWriter<W> {
                     sent: Kinematics::from(&l.sent),
                     received: Kinematics::from(&l.received),
                 };
-                self.put(ch, ns, &msg)?;
+                self.put_proto(ch, ns, |b| msg.encode(b))?;
             }
         }
         if d.tick.is_multiple_of(self.scene_every)
@@ -566,6 +605,10 @@ impl<W: Write + Seek> LogWriter<W> {
         {
             let (scene, tf) = self.scene.update(ns, d.truth, d.agents);
             self.put(self.scene_channel, ns, &scene)?;
+            if d.tick.is_multiple_of(self.path_every) {
+                let path = self.scene.path_update(ns);
+                self.put(self.path_channel, ns, &path)?;
+            }
             self.put(self.tf_channel, ns, &tf)?;
         }
         Ok(())

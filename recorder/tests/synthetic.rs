@@ -385,6 +385,7 @@ fn report_from_synthetic_log() {
         ("/events/structured", 4),
         ("/formation/assignment", 2),
         ("/scene", 3),
+        ("/scene/path", 1),
         ("/tf", 3),
     ];
     let want: std::collections::BTreeMap<String, u64> =
@@ -515,10 +516,15 @@ fn scene_and_frames() {
     let mut scenes = Vec::new();
     let mut tfs = Vec::new();
     let mut logs = Vec::new();
+    let mut paths = Vec::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
+        if m.channel.message_encoding != "json" {
+            continue;
+        }
         let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
         match m.channel.topic.as_str() {
+            "/scene/path" => paths.push(v),
             "/scene" => {
                 assert_eq!(
                     m.channel.schema.as_ref().unwrap().name,
@@ -546,7 +552,6 @@ fn scene_and_frames() {
             "trail_1",
             "vehicle_2",
             "trail_2",
-            "reference_path"
         ]
     );
     let ent = |id: &str| {
@@ -558,27 +563,21 @@ fn scene_and_frames() {
             .unwrap()
             .clone()
     };
-    // Trails grow with each update: 3 updates so far.
+    // A trail keeps a point every 0.1 s and ends at the car: 40 ms in, its first point and now.
     assert_eq!(
         ent("trail_1")["lines"][0]["points"]
             .as_array()
             .unwrap()
             .len(),
-        3
+        2
     );
     // Follower 2 is partially faulty from tick 3: orange.
     assert_eq!(ent("vehicle_2")["cubes"][0]["color"]["r"], 1.0);
     assert_eq!(ent("vehicle_1")["texts"][0]["text"], "1");
-    // The reference path is in every update, the same each time (but for its timestamp).
-    let path = ent("reference_path")["lines"].clone();
-    assert!(path[0]["points"].as_array().unwrap().len() > 2);
-    assert!(scenes.iter().all(|s| {
-        s["entities"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .any(|e| e["id"] == "reference_path" && e["lines"] == path)
-    }));
+    // The reference path has its own topic, written at t = 0 (and every simulated second).
+    assert_eq!(paths.len(), 1);
+    assert_eq!(paths[0]["entities"][0]["id"], "reference_path");
+    assert!(paths[0]["entities"][0]["lines"][0]["points"].as_array().unwrap().len() > 2);
     assert_eq!(
         last["entities"][0]["timestamp"],
         serde_json::json!({"sec": 0, "nsec": 40_000_000})

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Validate a fleet MCAP log with the official Python reader (`pip install mcap`).
+"""Validate a fleet MCAP log with the official Python reader
+(`pip install mcap mcap-protobuf-support`).
 
 Usage: validate_mcap.py FILE
 
@@ -7,9 +8,11 @@ Checks, reading FILE twice — once through its summary and indexes (the way Fox
 linearly from the first byte to the last — with CRCs validated:
 
 - the file has a summary with statistics, chunk indexes and a metadata index;
-- every channel is `json` over a `jsonschema` schema whose text is JSON, and the scene, frame
-  and log topics carry Foxglove's schema names;
-- every message decodes with json.loads;
+- every channel is `json` over a `jsonschema` schema whose text is JSON, or `protobuf` over a
+  `protobuf` schema (a FileDescriptorSet naming the message); the scene, frame and log topics
+  carry Foxglove's schema names;
+- every message decodes: json.loads, or protobuf by its schema with no unknown fields (a field
+  written with another wire type than its schema says would land there);
 - both readings and the summary's statistics agree on the message count of every topic;
 - the `scenario` and `run` metadata records exist.
 
@@ -22,7 +25,26 @@ import json
 import sys
 from collections import Counter
 
+from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.reader import NonSeekingReader, make_reader
+from mcap.decoder import DecoderFactory as McapDecoderFactory
+from mcap_protobuf.decoder import DecoderFactory
+
+class JsonDecoderFactory(McapDecoderFactory):
+    """`json` messages decode with json.loads; a message that is not JSON is reported, not raised."""
+
+    def decoder_for(self, message_encoding, schema):
+        if message_encoding != "json":
+            return None
+
+        def decode(data):
+            try:
+                return json.loads(data)
+            except ValueError as e:
+                return e
+
+        return decode
+
 
 FOXGLOVE = {
     "/scene": "foxglove.SceneUpdate",
@@ -39,7 +61,7 @@ def main(argv):
     problems = []
 
     with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), JsonDecoderFactory()])
         summary = reader.get_summary()
         if summary is None:
             print(f"{path}: no summary section", file=sys.stderr)
@@ -52,27 +74,28 @@ def main(argv):
             problems.append("no metadata index")
         for ch in summary.channels.values():
             schema = summary.schemas.get(ch.schema_id)
-            if ch.message_encoding != "json":
-                problems.append(f"{ch.topic}: message encoding {ch.message_encoding!r}, not json")
             if schema is None:
                 problems.append(f"{ch.topic}: no schema")
                 continue
-            if schema.encoding != "jsonschema":
-                problems.append(f"{ch.topic}: schema encoding {schema.encoding!r}, not jsonschema")
-            try:
-                json.loads(schema.data)
-            except ValueError as e:
-                problems.append(f"{ch.topic}: schema {schema.name} is not JSON: {e}")
+            pair = (ch.message_encoding, schema.encoding)
+            if pair == ("json", "jsonschema"):
+                try:
+                    json.loads(schema.data)
+                except ValueError as e:
+                    problems.append(f"{ch.topic}: schema {schema.name} is not JSON: {e}")
+            elif pair != ("protobuf", "protobuf"):
+                problems.append(f"{ch.topic}: encoding {pair!r}, neither json nor protobuf")
             want = FOXGLOVE.get(ch.topic)
             if want is not None and schema.name != want:
                 problems.append(f"{ch.topic}: schema {schema.name!r}, Foxglove needs {want!r}")
 
         indexed = Counter()
-        for _schema, channel, message in reader.iter_messages():
-            try:
-                json.loads(message.data)
-            except ValueError as e:
-                problems.append(f"{channel.topic} #{message.sequence}: not JSON: {e}")
+        for _schema, channel, message, decoded in reader.iter_decoded_messages():
+            if channel.message_encoding == "json":
+                if isinstance(decoded, ValueError):
+                    problems.append(f"{channel.topic} #{message.sequence}: not JSON: {decoded}")
+            elif len(UnknownFieldSet(decoded)) != 0:
+                problems.append(f"{channel.topic} #{message.sequence}: fields its schema does not name")
             indexed[channel.topic] += 1
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
 
