@@ -149,8 +149,12 @@ impl Default for Gains {
     }
 }
 
+/// The pair's value for a range check: its smaller entry, or the first NaN or infinity, which
+/// `f64::min` would drop (NaN) or hide behind the other entry (+inf) and the check then pass.
 fn min2(x: [f64; 2]) -> f64 {
-    x[0].min(x[1])
+    x.into_iter()
+        .find(|v| !v.is_finite())
+        .unwrap_or(x[0].min(x[1]))
 }
 
 fn ratio(p: [u32; 2]) -> f64 {
