@@ -84,6 +84,7 @@ struct Row {
     links: usize,
     ipc: f64,
     inproc: f64,
+    inproc_log: f64,
     sockets: Option<f64>,
     rss_short: Vec<(String, u64)>,
     rss_long: Vec<(String, u64)>,
@@ -110,6 +111,7 @@ pub fn execute(a: Args) -> Result<i32> {
         let t0 = Instant::now();
         fleet::inprocess::simulate(&short, |_| {})?;
         let inproc = short.ticks() as f64 / t0.elapsed().as_secs_f64();
+        let inproc_log = inprocess_with_log(&short, &dir.join("inprocess.mcap"))?;
 
         let sockets = if a.no_sockets {
             None
@@ -121,6 +123,7 @@ pub fn execute(a: Args) -> Result<i32> {
             links: short.links().len(),
             ipc,
             inproc,
+            inproc_log,
             sockets,
             rss_short: f1.peak_rss_kib,
             rss_long: f2.peak_rss_kib,
@@ -138,6 +141,36 @@ pub fn execute(a: Args) -> Result<i32> {
     Ok(0)
 }
 
+/// Ticks per second of the in-process simulation writing the same log as the recorder would
+/// (every topic, every tick): with the plain in-process rate, the recorder's own cost per tick,
+/// measured on one thread without the bus.
+fn inprocess_with_log(s: &Scenario, out: &std::path::Path) -> Result<f64> {
+    let mut w = recorder::LogWriter::create(out, s)?;
+    let mut failed = None;
+    let t0 = Instant::now();
+    fleet::inprocess::simulate(s, |v| {
+        if failed.is_some() {
+            return;
+        }
+        let r = w
+            .write_tick(&recorder::TickData {
+                tick: v.tick,
+                t: v.t,
+                truth: v.truth,
+                agents: v.outputs,
+                links: v.links,
+            })
+            .and_then(|()| v.events.iter().try_for_each(|e| w.write_event(e)))
+            .and_then(|()| v.assignments.iter().try_for_each(|a| w.write_assignment(a)));
+        failed = r.err();
+    })?;
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    w.finish(recorder::Losses::default(), recorder::End::Complete)?;
+    Ok(s.ticks() as f64 / t0.elapsed().as_secs_f64())
+}
+
 fn table(rows: &[Row], a: &Args) -> String {
     let mut s = String::new();
     s += &format!(
@@ -146,16 +179,18 @@ fn table(rows: &[Row], a: &Args) -> String {
         2.0 * a.duration,
         a.record_every
     );
-    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | in-process [ticks/s] | Unix sockets, no recorder [ticks/s] |\n";
-    s += "|---:|---:|---:|---:|---:|---:|\n";
+    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | in-process [ticks/s] | in-process + log [ticks/s] | log writing [µs/tick] | Unix sockets, no recorder [ticks/s] |\n";
+    s += "|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
         s += &format!(
-            "| {} | {} | {:.0} | {:.1} | {:.0} | {} |\n",
+            "| {} | {} | {:.0} | {:.1} | {:.0} | {:.0} | {:.1} | {} |\n",
             r.n,
             r.links,
             r.ipc,
             r.ipc / 1000.0,
             r.inproc,
+            r.inproc_log,
+            1e6 * (1.0 / r.inproc_log - 1.0 / r.inproc).max(0.0),
             r.sockets.map_or("—".into(), |x| format!("{x:.0}"))
         );
     }
