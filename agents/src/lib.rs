@@ -18,16 +18,21 @@
 //!   - [`control::dftfc`] (`dftfc`): chapter 3, Stages 1 + 2 — the HOSM observer's fault
 //!     estimate and residual, super-twisting accommodation, severity, exclusion and re-assignment
 //!     (eq. 3.13–3.50, Algorithm 3.1), over `formation` as Stage 1;
+//!   - [`control::ftcc_smc`] (`ftcc_smc`) and [`control::ftcc_itsm`] (`ftcc_itsm`): chapter 4's
+//!     FTCC under multiplicative fading — sliding mode and integral terminal sliding mode
+//!     (eq. 4.15–4.33);
+//!   - [`control::aftcc`] (`aftcc`): chapter 5's adaptive non-singular fast terminal sliding
+//!     mode with disturbances (eq. 5.13–5.18);
+//!   - [`control::consensus`]: the faded-consensus terms chapters 4 and 5 share;
 //!   - [`control::leader`]: the virtual vehicle / virtual leader (id 0) of chapters 3–5.
-//!
-//!   Chapter 3's DFTFC (HOSM observer and super-twisting, eq. 3.17–3.33), chapter 4's FTCC
-//!   (eq. 4.15–4.33) and chapter 5's AFTCC (eq. 5.13–5.18) join them as `control/<law>.rs`.
 //! - [`observer`]: chapter 3's HOSM observer ([`observer::hosm`]).
 //! - [`assignment`]: the formation pattern for a team size and the optimal, deterministic
 //!   re-assignment of eq. 3.49–3.50.
 //! - [`error`]: [`GainsError`], why a law cannot be built.
-//! - `process`: the loop around one law — bus ports, waiting for the tick, bookkeeping of what
-//!   was heard — and the only module that touches iceoryx2.
+//! - [`runtime`]: one agent's per-tick logic without I/O (what it heard, its law, its events),
+//!   shared by the process and the in-process twin.
+//! - `process`: the loop around one agent — bus ports, waiting for the tick — and the only
+//!   module that touches iceoryx2.
 //!
 //! Every law assumes the nominal car `scenario.vehicle`; the plant simulates a mismatched one.
 //! How each equation maps to code, and every interpretation of the thesis' text, is in
