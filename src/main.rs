@@ -4,6 +4,8 @@
 //! a run (`plant`, `channel`, `recorder`, `agent --vehicle ID`, hidden) are subcommands of this
 //! one binary, so `ps` shows which process is which and one build makes everything. Each role's
 //! code lives in its crate; this binary only parses and dispatches.
+//! `soak` runs a large fleet for minutes and fails if any process's memory or the run's shared
+//! memory grows, or anything is left in /dev/shm.
 //!
 //! Exit codes: 0 success; 1 the run failed (a process died, a bus error); 2 bad input (a
 //! malformed scenario, a bad flag); 130 interrupted by SIGINT; 143 terminated by SIGTERM.

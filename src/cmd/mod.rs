@@ -7,6 +7,7 @@ mod report;
 mod roles;
 mod run;
 mod scenarios;
+mod soak;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +37,9 @@ enum Command {
     Check(check::Args),
     /// Measure ticks per second of the fleet (multi-process, in-process, Unix sockets).
     Bench(bench::Args),
+    /// Run a large fleet for minutes, sampling every process's memory and the run's /dev/shm;
+    /// fails if either grows or anything is left behind.
+    Soak(soak::Args),
     /// Chapter 4's fading sweep as markdown (docs/ftcc-sweep.md).
     #[command(hide = true, name = "sweep-ch4")]
     SweepCh4(sweep::Args),
@@ -102,6 +106,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
         Command::Bench(a) => bench::execute(a),
+        Command::Soak(a) => soak::execute(a),
         Command::SweepCh4(a) => sweep::execute(a),
         Command::CompareCh5(a) => compare::execute(a),
         Command::Plant(a) => roles::plant(a),
