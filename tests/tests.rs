@@ -16,3 +16,5 @@ mod ch3;
 mod ch4;
 // Chapter 5 (AFTCC): both scenarios as real fleets, the baseline, the fading; σ over ten lengths.
 mod ch5;
+// `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
+mod soak;
