@@ -4,6 +4,18 @@
 //! exists. Then every role is spawned as its own OS process of this binary with the run's
 //! iceoryx2 prefix; the launcher watches them, and whatever happens — a normal end, a dead child,
 //! Ctrl-C — it waits for the recorder to finish the log and removes the run's shared memory.
+//!
+//! A child that dies (a crash, `kill -9`, a scheduled `[[crashes]]` entry) is one of two cases:
+//!
+//! - *an agent or the channel* while the plant runs: a fault of the fleet, not of the run. The
+//!   others learn it through the bus's liveness and carry on; the launcher warns and lists it
+//!   among the casualties, and the run ends normally (exit 0).
+//! - *the plant or the recorder*: the run cannot go on. The others are told to stop (SIGTERM,
+//!   SIGKILL 5 s later). A dead plant's recorder first gets up to 10 s to notice (node list),
+//!   write what it holds and name the plant in the log. A dead recorder's file has no summary:
+//!   the launcher recovers it in place ([`recover_log`]), keeping every complete chunk, with an
+//!   `/events` note naming the recorder. Either way the run fails (exit 1) with a message naming
+//!   the dead process.
 
 use std::fs;
 use std::io::{Read, Seek, SeekFrom};
@@ -301,32 +313,58 @@ fn supervise(
 
     let mut failure: Option<String> = None;
     let mut signal: Option<i32> = None;
-    let mut terminating: Option<Instant> = None;
     let mut plant_done: Option<Instant> = None;
     let mut casualties: Vec<String> = Vec::new();
+    // The recorder's death, described: its log is recovered once everything has ended.
+    let mut recorder_died: Option<String> = None;
+    // When SIGTERM went to every process but the recorder, and to the recorder.
+    let mut stop_others: Option<Instant> = None;
+    let mut stop_recorder: Option<Instant> = None;
     // After the plant's last tick the others end by themselves (the recorder may still be
     // writing); after SIGTERM every process has this long before it is killed.
     let grace = Duration::from_secs(20);
     let kill_after = Duration::from_secs(5);
+    // A plant that died leaves the recorder to notice (node list), write what it holds and name
+    // the plant in the log; this long, then it is told to stop like the others.
+    let recorder_grace = Duration::from_secs(10);
     let plant = procs.len() - 1;
+    let (recorder, channel) = (0, 1);
     loop {
-        for p in procs.iter_mut() {
-            if p.poll() {
-                let st = p.status.expect("just reaped");
-                if !st.success() && terminating.is_none() {
-                    if p.name.starts_with("agent") && plant_done.is_none() {
-                        // A dead controller is a fault of the fleet, not of the run: the plant
-                        // switches its car off and logs the death; the others carry on.
-                        eprintln!(
-                            "fleet: warning: {} {} during the run; its car's motors are off",
-                            p.name,
-                            describe(st)
-                        );
-                        casualties.push(format!("{} {}", p.name, describe(st)));
-                    } else if failure.is_none() {
-                        failure = Some(format!("{} {}", p.name, describe(st)));
-                    }
-                }
+        for (i, p) in procs.iter_mut().enumerate() {
+            if !p.poll() {
+                continue;
+            }
+            let st = p.status.expect("just reaped");
+            // Once the run is ending, processes end as they may.
+            if st.success() || failure.is_some() || signal.is_some() {
+                continue;
+            }
+            let running = plant_done.is_none();
+            if i == recorder {
+                recorder_died = Some(describe(st));
+                failure = Some(format!("the recorder {} during the run", describe(st)));
+            } else if i == plant {
+                failure = Some(format!(
+                    "the plant {} during the run (the recorder ended the log at its last tick)",
+                    describe(st)
+                ));
+            } else if running && (i == channel || p.name.starts_with("agent")) {
+                // A dead controller or channel is a fault of the fleet, not of the run: the plant
+                // switches a dead agent's car off, closes ticks without a dead channel's links,
+                // and logs the death; the others carry on.
+                let what = if i == channel {
+                    "no links from now on; agents track the leader alone"
+                } else {
+                    "its car's motors are off"
+                };
+                eprintln!(
+                    "fleet: warning: {} {} during the run; {what}",
+                    p.name,
+                    describe(st)
+                );
+                casualties.push(format!("{} {}", p.name, describe(st)));
+            } else {
+                failure = Some(format!("{} {}", p.name, describe(st)));
             }
         }
         if signal.is_none() {
@@ -338,7 +376,10 @@ fn supervise(
         if plant_done.is_none() && procs[plant].status.is_some_and(|s| s.success()) {
             plant_done = Some(Instant::now());
         }
-        if terminating.is_none() && plant_done.is_some_and(|t| t.elapsed() > grace) {
+        if failure.is_none()
+            && stop_others.is_none()
+            && plant_done.is_some_and(|t| t.elapsed() > grace)
+        {
             let late: Vec<&str> = procs
                 .iter()
                 .filter(|p| p.status.is_none())
@@ -348,13 +389,39 @@ fn supervise(
                 "{} did not end within {grace:?} of the plant's last tick",
                 late.join(", ")
             ));
+            stop_recorder = Some(Instant::now());
         }
-        if terminating.is_none() && (failure.is_some() || signal.is_some()) {
-            terminating = Some(Instant::now());
-            procs.iter().for_each(|p| p.signal(libc::SIGTERM));
+        let now = Instant::now();
+        if signal.is_some() {
+            stop_recorder.get_or_insert(now);
         }
-        if terminating.is_some_and(|t| t.elapsed() > kill_after) {
-            procs.iter().for_each(|p| p.signal(libc::SIGKILL));
+        if stop_others.is_none() && (failure.is_some() || signal.is_some()) {
+            stop_others = Some(now);
+            if failure.is_some() && signal.is_none() && procs[plant].status.is_some() {
+                stop_recorder.get_or_insert(now + recorder_grace);
+            } else {
+                stop_recorder.get_or_insert(now);
+            }
+            for (i, p) in procs.iter().enumerate() {
+                if i != recorder {
+                    p.signal(libc::SIGTERM);
+                }
+            }
+        }
+        if let Some(at) = stop_recorder {
+            if now >= at {
+                procs[recorder].signal(libc::SIGTERM);
+            }
+            if now >= at + kill_after {
+                procs[recorder].signal(libc::SIGKILL);
+            }
+        }
+        if stop_others.is_some_and(|t| t.elapsed() > kill_after) {
+            for (i, p) in procs.iter().enumerate() {
+                if i != recorder {
+                    p.signal(libc::SIGKILL);
+                }
+            }
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -371,14 +438,33 @@ fn supervise(
             }
         }
     }
-    let wall = start.elapsed();
-    let recorder_ok = procs[0].status.is_some_and(|s| s.success());
-    if !recorder_ok && failure.is_none() {
-        failure = Some(format!(
-            "recorder {}",
-            procs[0].status.map(describe).unwrap_or_default()
+    let recorder_ok = procs[recorder].status.is_some_and(|s| s.success());
+    if !recorder_ok && recorder_died.is_none() {
+        recorder_died = Some(procs[recorder].status.map(describe).unwrap_or_default());
+        failure.get_or_insert(format!(
+            "the recorder {}",
+            recorder_died.as_deref().unwrap_or_default()
         ));
     }
+    // A recorder that died left a file without summary or footer: keep what reached the disk.
+    if let Some(how) = &recorder_died {
+        let why = format!("the recorder {how}");
+        let note = match recover_log(out, out, &why, Some(s)) {
+            Ok(r) => format!(
+                "the log was recovered up to the crash: {} messages{}",
+                r.messages,
+                r.last_log_time
+                    .map(|ns| format!(" up to t = {:.3} s", ns as f64 * 1e-9))
+                    .unwrap_or_default()
+            ),
+            Err(e) => format!("recovering the log failed: {e:#}"),
+        };
+        if let Some(f) = &mut failure {
+            f.push_str("; ");
+            f.push_str(&note);
+        }
+    }
+    let wall = start.elapsed();
     let peak_rss_kib = procs
         .iter()
         .map(|p| (p.name.clone(), p.max_rss_kib))
@@ -391,6 +477,35 @@ fn supervise(
         peak_rss_kib,
         casualties,
     })
+}
+
+/// Recover the (possibly truncated) log `input` into `output` (`recorder::recover`); `output`
+/// may be `input` itself, through a temporary file beside it.
+pub fn recover_log(
+    input: &Path,
+    output: &Path,
+    why: &str,
+    scenario: Option<&Scenario>,
+) -> Result<recorder::recover::Recovered> {
+    let same = output == input
+        || fs::canonicalize(output)
+            .ok()
+            .is_some_and(|o| fs::canonicalize(input).ok() == Some(o));
+    let target = if same {
+        output.with_extension("recovering.mcap")
+    } else {
+        output.to_path_buf()
+    };
+    let r = recorder::recover::recover(input, &target, why, scenario);
+    if r.is_err() && same {
+        let _ = fs::remove_file(&target);
+    }
+    let r = r?;
+    if same {
+        fs::rename(&target, output)
+            .with_context(|| format!("renaming {} to {}", target.display(), output.display()))?;
+    }
+    Ok(r)
 }
 
 fn describe(st: ExitStatus) -> String {

@@ -1,6 +1,6 @@
 //! `fleet`: run a team of car-like vehicles as separate processes over iceoryx2.
 //!
-//! The user's commands (`run`, `report`, `scenarios`, `check`, `bench`) and the process roles of
+//! The user's commands (`run`, `report`, `recover`, `scenarios`, `check`, `bench`) and the roles of
 //! a run (`plant`, `channel`, `recorder`, `agent --vehicle ID`, hidden) are subcommands of this
 //! one binary, so `ps` shows which process is which and one build makes everything. Each role's
 //! code lives in its crate; this binary only parses and dispatches.

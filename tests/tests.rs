@@ -16,5 +16,8 @@ mod ch3;
 mod ch4;
 // Chapter 5 (AFTCC): both scenarios as real fleets, the baseline, the fading; σ over ten lengths.
 mod ch5;
+// Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
+// re-assignment, leader-only tracking, clear failures, recovered logs, nothing left behind.
+mod crash;
 // `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
 mod soak;

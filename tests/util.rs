@@ -164,3 +164,81 @@ pub fn finish_run(
     let path = dir.join(out);
     recorder::Log::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// `scenarios/ch3-reassignment.toml` (four cars under DFTFC) made into a crash scenario in `dir`:
+/// its actuator fault and its `[expect]` removed, `duration_s` set, `extra` (e.g. a `[[crashes]]`
+/// table) appended. Returns the file's path.
+pub fn crash_scenario(dir: &Path, name: &str, duration_s: f64, extra: &str) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("scenarios/ch3-reassignment.toml")).unwrap();
+    let fault = text.find("[[faults]]").expect("the scenario has a fault");
+    let expect = text.find("[expect]").expect("the scenario has an [expect]");
+    assert!(fault < expect, "[[faults]] before [expect]");
+    let mut s = text[..fault].to_string();
+    s = s.replace("duration_s = 50.0", &format!("duration_s = {duration_s:?}"));
+    assert!(
+        s.contains(&format!("duration_s = {duration_s:?}")),
+        "duration replaced"
+    );
+    s.push_str(extra);
+    let path = dir.join(name);
+    std::fs::write(&path, s).unwrap();
+    path
+}
+
+/// Pids of the live processes of the run started by launcher `pid` (its children carry the
+/// run's prefix `fleet<pid>x…` on their command line).
+pub fn run_pids(pid: u32) -> Vec<u32> {
+    let prefix = format!("fleet{pid}x");
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(n) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        if cmd
+            .split(|&b| b == 0)
+            .any(|a| String::from_utf8_lossy(a).starts_with(&prefix))
+        {
+            pids.push(n);
+        }
+    }
+    pids
+}
+
+/// Whether process `pid` still exists (a zombie counts as gone: it holds nothing).
+pub fn alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// The pid of the run's process whose command line holds `args` in a row (e.g.
+/// `["--vehicle", "3"]`), waiting up to 20 s for it to appear.
+pub fn wait_for_role(launcher: u32, args: &[&str]) -> u32 {
+    let t0 = std::time::Instant::now();
+    loop {
+        for p in run_pids(launcher) {
+            let Ok(cmd) = std::fs::read(format!("/proc/{p}/cmdline")) else {
+                continue;
+            };
+            let a: Vec<String> = cmd
+                .split(|&b| b == 0)
+                .map(|a| String::from_utf8_lossy(a).to_string())
+                .collect();
+            if a.windows(args.len()).any(|w| w == args) {
+                return p;
+            }
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(20),
+            "no process {args:?} in run {launcher}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}

@@ -5,11 +5,31 @@
 //! runs its law, and publishes one [`AgentOutput`]: the torque for the plant, its broadcast for
 //! the channel, its reference and diagnostics for the recorder. A virtual leader (vehicle L) runs
 //! no car: it publishes the reference of t_{k+1}, the instant at which the followers will use it.
+//!
+//! # Liveness
+//!
+//! The agent asks the bus's liveness ([`Bus::node_alive`], iceoryx2's node list) only when
+//! something went quiet, and hands the answer to [`Agent`], which decides what the law sees:
+//!
+//! - a neighbour's link carried `valid = 0` (the channel heard nothing from it): is its agent
+//!   dead? Asked at the tick its link fell silent, so every receiver learns a death on the same
+//!   tick (the one after the channel gave up on it) and DFTFC's cars re-assign together;
+//! - the links of tick k − 1 are late: is the channel dead? If so the agent stops waiting for
+//!   links, wakes the plant itself (nobody else will), and its law falls back on the leader;
+//! - no tick for a wait slice: is the plant dead? If so there is nothing left to control and the
+//!   agent ends with [`AgentError::PlantDied`].
+//!
+//! A scheduled crash of this agent (`[[crashes]]`) SIGKILLs it on its tick, after it has read the
+//! measurement and before it answers, as a controller that dies mid-tick would.
 
 use std::time::{Duration, Instant};
 
 use plant::Scenario;
-use plant::bus::{Bus, BusError, Measured, Ports, VehicleId, publisher, vehicle_name, wait_ready};
+use plant::bus::{
+    Bus, BusError, CrashSchedule, Measured, Ports, VehicleId, agent_node, publisher, vehicle_name,
+    wait_ready,
+};
+use plant::scenario::CrashProcess;
 
 use crate::error::GainsError;
 use crate::runtime::Agent;
@@ -37,7 +57,14 @@ pub enum AgentError {
     /// The plant went away before the last tick.
     #[error("agent {0}: the plant is gone (no tick for {1:?})")]
     PlantGone(String, Duration),
+    /// The plant's process died (the bus's liveness says so) before the last tick.
+    #[error("agent {0}: the plant died (its process is gone) after tick {1}")]
+    PlantDied(String, u64),
 }
+
+/// How long the links of the previous tick may be late before the agent asks whether the
+/// channel is still alive (and again every so long while they stay late).
+const CHANNEL_CHECK: Duration = Duration::from_millis(20);
 
 /// How long an agent waits for a tick before it decides the plant is gone.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(90);
@@ -59,6 +86,9 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let events_pub = publisher(&ports.events, "events").map_err(bus_err)?;
     let assignment_pub = publisher(&ports.assignment, "formation/assignment").map_err(bus_err)?;
     let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
+    // Opened once the channel has died: then the plant hears from the agents directly.
+    let mut plant_inbox = None;
+    let crash = CrashSchedule::new(s, CrashProcess::Agent, Some(me));
 
     let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains {
         vehicle: name.clone(),
@@ -98,11 +128,16 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             .map_err(bus_err)?;
             if !ready {
                 bus.alive().map_err(bus_err)?;
+                // Before tick 0 the plant may simply not have started yet.
+                if k > 0 && !bus.node_alive("plant") {
+                    return Err(AgentError::PlantDied(name.clone(), k - 1));
+                }
             }
         }
         let (tick, m) = got.expect("loop exits with a measurement");
         last_tick = Instant::now();
         k = tick;
+        crash.check(k);
 
         // Links of tick k − 1 (and anything older still unread).
         // IMPORTANT: they may still be on their way here. The channel's publisher, held up by the
@@ -119,6 +154,8 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         for (t, l) in now {
             agent.hear(t, &l);
         }
+        let mut checked = since;
+        let mut liveness = Vec::new();
         loop {
             while let Some(sample) = links.receive().map_err(|e| ice_err(&name, "receive", e))? {
                 let tick = sample.user_header().tick;
@@ -129,13 +166,30 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
                     agent.hear(tick, sample.payload());
                 }
             }
-            if k == 0 || newest_links.is_some_and(|n| n + 1 >= k) || since.elapsed() >= link_wait {
+            if k == 0 || agent.channel_gone() || newest_links.is_some_and(|n| n + 1 >= k) {
+                break;
+            }
+            let late = since.elapsed() >= link_wait;
+            if late || checked.elapsed() >= CHANNEL_CHECK {
+                checked = Instant::now();
+                if !bus.node_alive("channel") {
+                    liveness.push(agent.channel_died(k));
+                    break;
+                }
+            }
+            if late {
                 break;
             }
             std::thread::sleep(Duration::from_micros(20));
         }
+        // A neighbour's link fell silent: dead, or only late?
+        for id in agent.suspects(k) {
+            if !bus.node_alive(&agent_node(id)) {
+                liveness.push(agent.neighbour_died(id, k));
+            }
+        }
         let (out, events, assignment) = agent.step(k, m);
-        for ev in events {
+        for ev in liveness.into_iter().chain(events) {
             events_pub
                 .send_copy(ev)
                 .map_err(|e| ice_err(&name, "send", e))?;
@@ -151,10 +205,20 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             .send_copy(out)
             .map_err(|e| ice_err(&name, "send", e))?;
         // Only the channel is woken: it wakes the plant once it has every agent's output, which
-        // saves the plant N wake-ups per tick.
-        channel_inbox
-            .notify()
-            .map_err(|e| ice_err(&name, "notify", e))?;
+        // saves the plant N wake-ups per tick. Without a channel, the plant is woken directly.
+        if agent.channel_gone() {
+            if plant_inbox.is_none() {
+                plant_inbox =
+                    Some(Ports::notifier(&ports.plant_inbox, "plant/inbox").map_err(bus_err)?);
+            }
+            if let Some(n) = &plant_inbox {
+                n.notify().map_err(|e| ice_err(&name, "notify", e))?;
+            }
+        } else {
+            channel_inbox
+                .notify()
+                .map_err(|e| ice_err(&name, "notify", e))?;
+        }
         k += 1;
     }
     bus.linger_for_recorder(&ports, Duration::from_secs(30));

@@ -6,13 +6,32 @@
 //! [`Output`](crate::control::Output) into the one [`AgentOutput`] the process publishes. A
 //! virtual leader (vehicle L) runs no law: it publishes the reference of t_{k+1}, the instant at
 //! which the followers will use it.
+//!
+//! # Dead neighbours, dead channel
+//!
+//! The process tells the agent what the bus's liveness (iceoryx2's node list) said; the agent
+//! decides what its law then sees, one rule for every law:
+//!
+//! - *A dead neighbour* ([`Agent::neighbour_died`]) is presented every tick as a fresh broadcast
+//!   with health 0 and no slot, at the place it was last heard, standing still (its motors are
+//!   off and it brakes to rest). Health 0 is how every law already treats an excluded car:
+//!   DFTFC excludes it and re-assigns the formation over the remaining cars (eq. 3.49–3.50),
+//!   the consensus laws drop it from their sums, Stage 1 keeps avoiding it where it was.
+//! - *A dead leader agent* is replaced by its broadcast computed here: the virtual leader's
+//!   broadcast is a pure function of the scenario's path and the tick, so nothing is lost.
+//! - *A dead channel* ([`Agent::channel_died`]): no neighbour data will ever come again, and
+//!   holding the last one would pull the car toward where its neighbours were. The law sees no
+//!   follower neighbours and the leader's broadcast computed here, pinned with weight 1 (A = 0,
+//!   B = I: L_m + B stays non-singular, Lemma 1, whatever the graph's pinning was), i.e. every
+//!   follower tracks its own slot on the leader's path (docs/channel.md, "When the channel
+//!   dies").
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use plant::Scenario;
 use plant::bus::{
-    self, AgentOutput, Broadcast, Event, LEADER, LinkSample, MAX_DIAG, MAX_FOLLOWERS, Measured,
-    Role, VehicleId,
+    self, AgentOutput, Broadcast, Event, EventKind, LEADER, Level, LinkSample, MAX_DIAG,
+    MAX_FOLLOWERS, Measured, Role, VehicleId,
 };
 use plant::scenario::{LeaderKind, Path2};
 
@@ -38,8 +57,17 @@ pub struct Agent {
     period: f64,
     incoming: Vec<Link>,
     heard: BTreeMap<VehicleId, (u64, LinkSample)>,
+    /// Senders whose link to this car carried `valid = 0`, since that tick.
+    silent_since: BTreeMap<VehicleId, u64>,
+    /// Neighbours whose process is gone.
+    dead: BTreeSet<VehicleId>,
+    /// The channel's process is gone.
+    channel_gone: bool,
     seq: u32,
 }
+
+/// How often (ticks) a neighbour that stays silent is looked up again in the bus's liveness.
+const RECHECK_SILENT: u64 = 1024;
 
 impl Agent {
     /// The controller of vehicle `me` in `s` (the leader's when `me` is [`LEADER`]).
@@ -74,6 +102,9 @@ impl Agent {
             period: s.timing.control_period_s,
             incoming,
             heard: BTreeMap::new(),
+            silent_since: BTreeMap::new(),
+            dead: BTreeSet::new(),
+            channel_gone: false,
             seq: 0,
         })
     }
@@ -85,11 +116,85 @@ impl Agent {
             .map_or(control::leader::NAME, |l| l.name())
     }
 
-    /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car.
+    /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car and
+    /// notes when a sender's link fell silent.
     pub fn hear(&mut self, tick: u64, links: &[LinkSample]) {
-        for l in links.iter().filter(|l| l.to == self.me && l.valid != 0) {
-            self.heard.insert(l.from, (tick, *l));
+        for l in links.iter().filter(|l| l.to == self.me) {
+            if l.valid != 0 {
+                self.heard.insert(l.from, (tick, *l));
+                self.silent_since.remove(&l.from);
+            } else {
+                self.silent_since.entry(l.from).or_insert(tick);
+            }
         }
+    }
+
+    /// Neighbours to look up in the bus's liveness before tick `k`: those whose link fell silent
+    /// at tick k − 1, and every [`RECHECK_SILENT`] ticks those that stayed silent.
+    pub fn suspects(&self, k: u64) -> Vec<VehicleId> {
+        self.silent_since
+            .iter()
+            .filter(|(id, _)| !self.dead.contains(id))
+            .filter(|&(_, &since)| {
+                let age = k.saturating_sub(since);
+                age == 1 || (age > 1 && age % RECHECK_SILENT == 1)
+            })
+            .map(|(id, _)| *id)
+            .collect()
+    }
+
+    /// Neighbour `id`'s process is gone (the bus's liveness says so): from tick `k` on it is
+    /// presented to the law as excluded (see the module documentation). Returns the event.
+    pub fn neighbour_died(&mut self, id: VehicleId, k: u64) -> Event {
+        self.dead.insert(id);
+        let what = if id == LEADER {
+            "the leader's broadcast is computed here from its path"
+        } else {
+            "treated as excluded (health 0): out of consensus and re-assignment"
+        };
+        self.event(
+            Event::new(
+                k,
+                k as f64 * self.period,
+                Role::Agent,
+                EventKind::Warning,
+                Level::Warning,
+                &format!(
+                    "vehicle {}'s agent died (its process is gone): {what}",
+                    bus::vehicle_name(id)
+                ),
+            )
+            .vehicle(id),
+        )
+    }
+
+    /// The channel's process is gone: from tick `k` on the law sees the leader's term alone (see
+    /// the module documentation). Returns the event.
+    pub fn channel_died(&mut self, k: u64) -> Event {
+        self.channel_gone = true;
+        self.event(
+            Event::new(
+                k,
+                k as f64 * self.period,
+                Role::Agent,
+                EventKind::Warning,
+                Level::Warning,
+                "the channel died (its process is gone): no neighbour data; tracking my slot on the leader's path alone",
+            )
+            .vehicle(self.me),
+        )
+    }
+
+    /// Whether this agent knows the channel is gone.
+    pub fn channel_gone(&self) -> bool {
+        self.channel_gone
+    }
+
+    fn event(&mut self, mut ev: Event) -> Event {
+        ev.source = self.me;
+        ev.seq = self.seq;
+        self.seq += 1;
+        ev
     }
 
     /// Run tick `k` on measurement `m`; returns the output to publish, the law's events and the
@@ -118,7 +223,31 @@ impl Agent {
             return (out, Vec::new(), None);
         };
         let heard = &self.heard;
+        let dead = &self.dead;
         let neighbour = |l: &Link| match heard.get(&l.from) {
+            // Excluded, standing where it was last heard (see the module documentation).
+            _ if dead.contains(&l.from) => {
+                let last = heard
+                    .get(&l.from)
+                    .map(|(_, s)| s.received)
+                    .unwrap_or_default();
+                Neighbour {
+                    id: l.from,
+                    weight: l.weight,
+                    state: Broadcast {
+                        x: last.x,
+                        y: last.y,
+                        phi: last.phi,
+                        psi: last.psi,
+                        health: 0.0,
+                        slot: -1,
+                        ..Broadcast::default()
+                    },
+                    delta_mean: heard.get(&l.from).map_or(1.0, |(_, s)| s.delta_mean),
+                    fresh: true,
+                    offset: l.offset,
+                }
+            }
             Some((tick, s)) => Neighbour {
                 id: l.from,
                 weight: l.weight,
@@ -136,18 +265,37 @@ impl Agent {
                 offset: l.offset,
             },
         };
-        let leader = self
-            .incoming
-            .iter()
-            .find(|l| l.from == LEADER)
-            .filter(|l| heard.contains_key(&l.from))
-            .map(neighbour);
-        let followers: Vec<Neighbour> = self
-            .incoming
-            .iter()
-            .filter(|l| l.from != LEADER)
-            .map(neighbour)
-            .collect();
+        let leader_link = self.incoming.iter().find(|l| l.from == LEADER);
+        let leader = if self.channel_gone || dead.contains(&LEADER) {
+            // Computed here, exactly as the leader agent would have sent it; pinned when the
+            // channel is gone, since the leader's is then the only term left.
+            Some(Neighbour {
+                id: LEADER,
+                weight: if self.channel_gone {
+                    1.0
+                } else {
+                    leader_link.map_or(0.0, |l| l.weight)
+                },
+                state: leader_heard(&self.leader_path, self.leader_kind, self.period, k),
+                delta_mean: 1.0,
+                fresh: true,
+                offset: [0.0; 2],
+            })
+            .filter(|l| l.weight != 0.0)
+        } else {
+            leader_link
+                .filter(|l| heard.contains_key(&l.from))
+                .map(neighbour)
+        };
+        let followers: Vec<Neighbour> = if self.channel_gone {
+            Vec::new()
+        } else {
+            self.incoming
+                .iter()
+                .filter(|l| l.from != LEADER)
+                .map(neighbour)
+                .collect()
+        };
         let input = Input {
             t,
             dt: self.period,
@@ -183,6 +331,18 @@ impl Agent {
         let assignment = o.assignment.as_ref().map(|a| to_bus(k, a));
         (out, events, assignment)
     }
+}
+
+/// What the leader agent broadcast at tick k − 1, computed as it computes it: a pure function of
+/// its path and the tick.
+fn leader_heard(path: &Path2, kind: LeaderKind, period: f64, k: u64) -> Broadcast {
+    let t = k.saturating_sub(1) as f64 * period;
+    let ahead = if kind == LeaderKind::Virtual {
+        t + period
+    } else {
+        t
+    };
+    control::leader::leader_broadcast(path, ahead)
 }
 
 /// The bus form of a re-assignment solved at tick `k` (at most [`MAX_FOLLOWERS`] cars).

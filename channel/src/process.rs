@@ -22,6 +22,17 @@
 //! The channel waits indefinitely (waking every 100 ms to check for SIGINT/SIGTERM) while no agent
 //! at all has produced tick k: with every agent gone there is nothing to carry, and the launcher
 //! ends the run.
+//!
+//! # Dead processes
+//!
+//! A sender that is late for a whole wait slice is looked up in the bus's liveness
+//! ([`Bus::node_alive`]): if its process is gone it is *dead* — silent for good, at once rather
+//! than after the deadline, and its Warning says it died. Its receivers read the same `valid = 0`
+//! links and ask the same node list (`agents::process`), which is how they learn of the death;
+//! the wire carries nothing new. A dead plant (no tick for a wait slice after the run started,
+//! and its node gone) ends the channel with [`BusError::Died`]. The channel's own scheduled
+//! crash (`[[crashes]]`) SIGKILLs it at the top of its tick; what its receivers then do is in
+//! docs/channel.md ("When the channel dies").
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
@@ -29,9 +40,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::subscriber::Subscriber;
 use plant::Scenario;
 use plant::bus::{
-    AgentOutput, Broadcast, Bus, Event, EventKind, Ipc, Level, LinkSample, Ports, RECORDER_BUFFER,
-    Role, VehicleId, publisher, send_slice, vehicle_name, wait_ready,
+    AgentOutput, Broadcast, Bus, BusError, CrashSchedule, Event, EventKind, Ipc, Level, LinkSample,
+    Ports, RECORDER_BUFFER, Role, VehicleId, agent_node, publisher, send_slice, vehicle_name,
+    wait_ready,
 };
+use plant::scenario::CrashProcess;
 
 use crate::error::Error;
 use crate::fading::{Schedule, fade};
@@ -78,8 +91,10 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
     let events_pub = publisher(&ports.events, "events")?;
     let deadline = Duration::from_secs_f64(scenario.timing.deadline_ms / 1000.0);
     let period = scenario.timing.control_period_s;
+    let crash = CrashSchedule::new(scenario, CrashProcess::Channel, None);
 
     for k in 0..scenario.ticks() {
+        crash.check(k);
         let t = k as f64 * period;
         // Gather tick k. The plant waits for every process to connect before tick 0, so nothing
         // needs doing before this loop.
@@ -93,7 +108,13 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
                 None => WAIT_SLICE,
                 Some(t0) => {
                     let elapsed = t0.elapsed();
-                    if channel.complete(k) || elapsed >= deadline {
+                    if channel.complete(k) {
+                        break;
+                    }
+                    if elapsed >= deadline {
+                        // One last look, so that a dead sender is called dead however slowly
+                        // this machine got here.
+                        find_dead(&bus, &mut channel, k);
                         break;
                     }
                     (deadline - elapsed).min(WAIT_SLICE)
@@ -104,6 +125,12 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             let woken = wait_ready(&inbox, wait, || outputs.has_samples().unwrap_or(true))?;
             if !woken {
                 bus.alive()?;
+                if first_seen.is_some() {
+                    find_dead(&bus, &mut channel, k);
+                } else if k > 0 && !bus.node_alive("plant") {
+                    // No tick for a wait slice and the clock is gone: nothing more will come.
+                    return Err(BusError::Died("plant".into(), k.saturating_sub(1)).into());
+                }
             }
         }
 
@@ -129,6 +156,15 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
     }
     bus.linger_for_recorder(&ports, Duration::from_secs(30));
     Ok(channel.outcome)
+}
+
+/// Mark dead every sender still missing from tick `k` whose process is gone.
+fn find_dead(bus: &Bus, channel: &mut Channel, k: u64) {
+    for id in channel.missing(k) {
+        if !bus.node_alive(&agent_node(id)) {
+            channel.mark_dead(id);
+        }
+    }
 }
 
 /// Move every waiting agent output into `channel`.
@@ -166,6 +202,8 @@ struct Channel {
     senders: Vec<bool>,
     /// Per vehicle id: declared silent and not heard since.
     silent: Vec<bool>,
+    /// Per vehicle id: its process is gone (silent for good, never waited for again).
+    dead: Vec<bool>,
     /// Broadcasts of the ticks not yet published, per vehicle id.
     pending: BTreeMap<u64, Vec<Option<Broadcast>>>,
     /// (link index, fading entry) pairs whose onset was announced.
@@ -193,6 +231,7 @@ impl Channel {
             links,
             senders,
             silent: vec![false; slots],
+            dead: vec![false; slots],
             pending: BTreeMap::new(),
             announced: BTreeSet::new(),
             seq: 0,
@@ -229,12 +268,26 @@ impl Channel {
         self.pending.range(k..).next().is_some()
     }
 
-    /// Whether every sender not known to be silent has delivered tick `k`.
+    /// Whether every sender not known to be silent or dead has delivered tick `k`.
     fn complete(&self, k: u64) -> bool {
+        self.missing(k).is_empty()
+    }
+
+    /// The senders not known to be silent or dead that have not delivered tick `k`.
+    fn missing(&self, k: u64) -> Vec<VehicleId> {
         let heard = self.pending.get(&k);
         (0..self.senders.len())
-            .filter(|&id| self.senders[id] && !self.silent[id])
-            .all(|id| heard.is_some_and(|h| h[id].is_some()))
+            .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
+            .filter(|&id| !heard.is_some_and(|h| h[id].is_some()))
+            .map(|id| id as VehicleId)
+            .collect()
+    }
+
+    /// Sender `id`'s process is gone: silent from now on, for good.
+    fn mark_dead(&mut self, id: VehicleId) {
+        if let Some(d) = self.dead.get_mut(id as usize) {
+            *d = true;
+        }
     }
 
     /// The samples of tick `k` (time `t`) and the events that go with them; forgets tick `k` and
@@ -257,13 +310,29 @@ impl Channel {
                     .filter(|&&(from, _)| from == id)
                     .map(|&(_, to)| vehicle_name(to))
                     .collect();
-                events.push(
-                    Event::new(k, t, Role::Channel, EventKind::Warning, Level::Warning, &format!(
+                let message = if self.dead[id as usize] {
+                    format!(
+                        "agent {} died (its process is gone) before tick {k}: its links to {} carry valid = 0 for good",
+                        vehicle_name(id),
+                        to.join(", ")
+                    )
+                } else {
+                    format!(
                         "no broadcast from {} for tick {k} within {} ms: its links to {} carry valid = 0 until it is heard again",
                         vehicle_name(id),
                         deadline.as_millis(),
                         to.join(", ")
-                    ))
+                    )
+                };
+                events.push(
+                    Event::new(
+                        k,
+                        t,
+                        Role::Channel,
+                        EventKind::Warning,
+                        Level::Warning,
+                        &message,
+                    )
                     .vehicle(id),
                 );
             }
@@ -461,6 +530,32 @@ mod tests {
         assert!(samples.iter().all(|s| s.valid == 1));
         assert_eq!(c.outcome.silences, vec![(2, 0)]);
         assert_eq!(c.outcome.silent_samples, 2);
+    }
+
+    #[test]
+    fn a_dead_sender_is_not_waited_for_and_its_warning_says_it_died() {
+        let s = scenario();
+        let mut c = Channel::new(&s);
+        c.put(&output(0, 0), 0);
+        c.put(&output(1, 0), 0);
+        assert_eq!(c.missing(0), vec![2]);
+        c.mark_dead(2);
+        assert!(c.complete(0), "a dead sender is not waited for");
+        let (samples, events) = c.publish(0, 0.0, Duration::from_secs(2));
+        assert_eq!(samples[1].valid, 0);
+        assert_eq!(events.len(), 1);
+        assert_eq!(events[0].vehicle, 2);
+        assert!(
+            events[0].message().contains("agent 2 died"),
+            "{}",
+            events[0].message()
+        );
+        // Never waited for again, never warned about again.
+        c.put(&output(0, 1), 1);
+        c.put(&output(1, 1), 1);
+        assert!(c.complete(1));
+        let (_, events) = c.publish(1, 0.001, Duration::from_secs(2));
+        assert!(events.is_empty());
     }
 
     #[test]

@@ -10,15 +10,32 @@
 //! the channel publishes a tick's links once it holds every agent's output of that tick, so one
 //! wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
 //! channel's, so that a late agent is reported by the channel first and the tick still closes.
+//!
+//! # When a process dies
+//!
+//! The plant learns of deaths through the bus's liveness ([`Bus::node_alive`], iceoryx2's node
+//! list), asked only when someone has gone quiet, and logs each one once (`process_died`):
+//!
+//! - *An agent* that missed a deadline and whose node is dead gets its car's motors off for the
+//!   rest of the run and is never waited for again (its neighbours learn it from the same node
+//!   list when its links go silent, see `agents::process`).
+//! - *The channel*: when no links came for a wait slice and the channel's node is dead, the plant
+//!   removes its stale ports (its full queue would otherwise hold every agent's output back),
+//!   logs it, and from then on closes each tick on the agents' outputs alone (the agents wake the
+//!   plant themselves once they have seen the channel die). One wait slice, once, not one
+//!   deadline per tick.
+//! - *The plant itself* crashes on its scheduled tick (`[[crashes]]`) like a `kill -9`; the
+//!   others notice it through the node list and end (see the recorder and the launcher).
 
 use std::time::{Duration, Instant};
 
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
-    AgentOutput, Bus, BusError, Event, EventKind, Level, Ports, Role, publisher, send_slice,
-    vehicle_name, wait_ready,
+    AgentOutput, Bus, BusError, CrashSchedule, Event, EventKind, Level, Ports, Role, agent_node,
+    publisher, send_slice, vehicle_name, wait_ready,
 };
+use crate::scenario::CrashProcess;
 use crate::{Scenario, Sim};
 
 /// How the plant paces the run.
@@ -130,7 +147,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             *x = true;
         }
     }
+    let crash = CrashSchedule::new(s, CrashProcess::Plant, None);
+    // The channel's process is gone: ticks close on the agents' outputs alone.
+    let mut channel_dead = false;
     for k in 0..ticks {
+        crash.check(k);
         let t = sim.t();
         if opts.realtime {
             let due = Duration::from_secs_f64(k as f64 * period);
@@ -203,8 +224,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             // still be on its way here — a publisher blocked by the recorder's back-pressure
             // delivers to one subscriber after another — so wait for every sender it heard.
             // A car already known silent (missed an earlier deadline, or dead) is not waited for.
-            let settled = (0..slots).all(|i| got[i] || (sends[i] && !heard[i]) || silent[i]);
-            if links_done && settled {
+            // Without a channel nobody says whom it heard: every live agent is waited for.
+            let settled = (0..slots).all(|i| {
+                got[i] || silent[i] || dead[i] || (!channel_dead && sends[i] && !heard[i])
+            });
+            if (links_done || channel_dead) && settled {
                 break;
             }
             let now = Instant::now();
@@ -218,6 +242,38 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             )?;
             if !ready {
                 bus.alive()?;
+                // A whole wait slice without links: is the channel still there?
+                if !links_done && !channel_dead && !bus.node_alive("channel") {
+                    channel_dead = true;
+                    // Its agents/output queue is full soon and back-pressure would stall every
+                    // agent on it: its ports must leave the services.
+                    bus.remove_dead("channel");
+                    emit(
+                        Event::new(
+                            k,
+                            t,
+                            Role::Plant,
+                            EventKind::ProcessDied,
+                            Level::Error,
+                            &format!(
+                                "the channel died (its process is gone) at tick {k}: no links from now on, agents fall back on the leader's term"
+                            ),
+                        ),
+                        &mut seq,
+                    )?;
+                }
+                // Without a channel, a dead agent would cost the full deadline: ask directly.
+                if channel_dead {
+                    for i in 0..slots {
+                        if !got[i]
+                            && !silent[i]
+                            && !dead[i]
+                            && !bus.node_alive(&agent_node(i as u32))
+                        {
+                            dead[i] = true;
+                        }
+                    }
+                }
             }
         }
         for (id, ok) in got.iter().enumerate() {
@@ -252,8 +308,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 continue;
             }
             silent[id as usize] = true;
-            let node = format!("agent-{}", vehicle_name(id));
-            if bus.dead_nodes().contains(&node) {
+            if dead[id as usize] || !bus.node_alive(&agent_node(id)) {
                 dead[id as usize] = true;
                 if sim.simulated(id) {
                     sim.set_command(id, [0.0; 2], false);
@@ -277,7 +332,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 )?;
             }
         }
-        if !links_done {
+        if !links_done && !channel_dead {
             emit(
                 Event::new(
                     k,
@@ -298,6 +353,23 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         }
         if k % 1024 == 0 {
             bus.alive()?;
+            // A controller that fell silent alive and died since would otherwise never be named.
+            for i in 0..slots {
+                if silent[i] && !dead[i] && !bus.node_alive(&agent_node(i as u32)) {
+                    dead[i] = true;
+                    if sim.simulated(i as u32) {
+                        sim.set_command(i as u32, [0.0; 2], false);
+                    }
+                    emit(
+                        Event::new(k, t, Role::Plant, EventKind::ProcessDied, Level::Error, &format!(
+                            "agent {} died (its process is gone) while silent: its car's motors are off for good",
+                            vehicle_name(i as u32)
+                        ))
+                        .vehicle(i as u32),
+                        &mut seq,
+                    )?;
+                }
+            }
         }
     }
     emit(

@@ -9,6 +9,12 @@
 //! angles counter-clockwise from x. Lengths in metres, angles in radians unless a key says `_deg`,
 //! times in seconds, torques in N·m. The origin matters: the thesis fades absolute coordinates
 //! (eq. 4.11), so a fleet far from the origin sees larger faded errors.
+//!
+//! Faults come in two tables: `[[faults]]` break a car's actuator (the plant applies them to the
+//! torque), `[[crashes]]` kill a process of the run (`process = "agent"` with a `vehicle`,
+//! `"channel"`, `"recorder"` or `"plant"`, and `start_s`; see [`Crash`]). A crash is the process
+//! SIGKILLing itself at the first tick with t_k ≥ `start_s`, so it is an external kill on a
+//! reproducible tick; README.md ("When a process dies") says what the rest of the fleet does.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -63,6 +69,10 @@ pub struct Scenario {
     /// Actuator faults and disturbances, as the plant applies them.
     #[serde(default)]
     pub faults: Vec<Fault>,
+    /// Process crashes (`[[crashes]]`): an agent, the channel, the recorder or the plant dies as
+    /// if SIGKILLed at a scheduled time.
+    #[serde(default)]
+    pub crashes: Vec<Crash>,
     /// External disturbances d_i (eq. 5.2), added to ω̄̇ by the plant.
     #[serde(default)]
     pub disturbances: Vec<Disturbance>,
@@ -397,6 +407,72 @@ impl Fault {
     }
 }
 
+/// Which process of a run a [`Crash`] kills.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, PartialOrd, Ord)]
+#[serde(rename_all = "snake_case")]
+pub enum CrashProcess {
+    /// One vehicle's controller (`vehicle` says which).
+    Agent,
+    /// The channel.
+    Channel,
+    /// The recorder.
+    Recorder,
+    /// The plant.
+    Plant,
+}
+
+impl CrashProcess {
+    /// Name as in process command lines and events.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Agent => "agent",
+            Self::Channel => "channel",
+            Self::Recorder => "recorder",
+            Self::Plant => "plant",
+        }
+    }
+}
+
+/// A scheduled process crash (`[[crashes]]`).
+///
+/// ```toml
+/// [[crashes]]
+/// process = "agent"   # "agent", "channel", "recorder" or "plant"
+/// vehicle = 3         # which agent (agents only; 0 is the leader's)
+/// start_s = 12.0      # the process dies at the first tick with t_k ≥ start_s
+/// ```
+///
+/// A table of its own rather than a `[[faults]]` kind: an actuator fault acts on a car's input
+/// (`channel`, `kind`, `signal`), a crash on a process, and sharing the table would make every
+/// key of one meaningless for the other. The process kills itself with SIGKILL — no cleanup, no
+/// goodbye — at the first tick k with k T_c ≥ `start_s`, exactly as an external `kill -9` would,
+/// so that a scheduled crash tests the same paths as a real one, on a tick the same seed always
+/// repeats. The recorder's tick is the next one it would write.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Crash {
+    /// The process that dies.
+    pub process: CrashProcess,
+    /// For `agent`: the vehicle whose controller dies (0 the leader, 1…N a follower).
+    #[serde(default)]
+    pub vehicle: Option<VehicleId>,
+    /// When, s: the first tick with t_k ≥ `start_s`.
+    pub start_s: f64,
+}
+
+impl Crash {
+    /// The tick at which it happens: the first k with k `period` ≥ `start_s`.
+    pub fn tick(&self, period: f64) -> u64 {
+        // The tolerance keeps 12.0 / 0.001 from rounding up to tick 12 001.
+        (self.start_s / period - 1e-9).ceil().max(0.0) as u64
+    }
+
+    /// Whether it kills `process` (and, for an agent, the controller of `vehicle`).
+    pub fn kills(&self, process: CrashProcess, vehicle: Option<VehicleId>) -> bool {
+        self.process == process && (process != CrashProcess::Agent || self.vehicle == vehicle)
+    }
+}
+
 /// An external disturbance on a car's ω̄̇ (eq. 5.2), in (m/s², rad/s²).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -561,6 +637,79 @@ impl Scenario {
     /// Total ticks of the run.
     pub fn ticks(&self) -> u64 {
         (self.duration_s / self.timing.control_period_s).round() as u64
+    }
+
+    /// The tick at which `process` (for an agent: the controller of `vehicle`) is scheduled to
+    /// crash, if it is (`[[crashes]]`; the earliest if several name it).
+    pub fn crash_tick(&self, process: CrashProcess, vehicle: Option<VehicleId>) -> Option<u64> {
+        self.crashes
+            .iter()
+            .filter(|c| c.kills(process, vehicle))
+            .map(|c| c.tick(self.timing.control_period_s))
+            .min()
+    }
+
+    /// `[[crashes]]`: a known process, an existing vehicle for agents and none for the others,
+    /// a time within the run, each process at most once.
+    fn validate_crashes(&self, path: &Path) -> Result<(), ScenarioError> {
+        let bad = |key: String, message: String| ScenarioError::Invalid {
+            path: path.into(),
+            key,
+            message,
+        };
+        let ids = self.vehicle_ids();
+        let mut seen: Vec<(CrashProcess, Option<VehicleId>, usize)> = Vec::new();
+        for (k, c) in self.crashes.iter().enumerate() {
+            match (c.process, c.vehicle) {
+                (CrashProcess::Agent, None) => {
+                    return Err(bad(
+                        format!("crashes[{k}].vehicle"),
+                        "an agent crash needs the vehicle whose controller dies (0 the leader, 1…N a follower)".into(),
+                    ));
+                }
+                (CrashProcess::Agent, Some(v)) if !ids.contains(&v) => {
+                    return Err(bad(
+                        format!("crashes[{k}].vehicle"),
+                        format!(
+                            "no vehicle {v}: the run has the leader (0) and followers 1…{}",
+                            self.n_followers()
+                        ),
+                    ));
+                }
+                (p, Some(_)) if p != CrashProcess::Agent => {
+                    return Err(bad(
+                        format!("crashes[{k}].vehicle"),
+                        format!(
+                            "only an agent crash names a vehicle, not a {} crash",
+                            p.name()
+                        ),
+                    ));
+                }
+                _ => {}
+            }
+            if !(c.start_s.is_finite() && c.start_s >= 0.0 && c.start_s < self.duration_s)
+                || c.tick(self.timing.control_period_s) >= self.ticks()
+            {
+                return Err(bad(
+                    format!("crashes[{k}].start_s"),
+                    format!(
+                        "must lie within the run, 0 ≤ start_s < duration_s = {} s, got {}",
+                        self.duration_s, c.start_s
+                    ),
+                ));
+            }
+            if let Some(&(_, _, j)) = seen
+                .iter()
+                .find(|(p, v, _)| *p == c.process && *v == c.vehicle)
+            {
+                return Err(bad(
+                    format!("crashes[{k}]"),
+                    format!("crashes[{j}] already kills this process: a process dies once"),
+                ));
+            }
+            seen.push((c.process, c.vehicle, k));
+        }
+        Ok(())
     }
 
     /// A_ij (follower i hears follower j), with the all-to-all default.
@@ -771,6 +920,7 @@ impl Scenario {
                 ));
             }
         }
+        self.validate_crashes(path)?;
         for (k, d) in self.disturbances.iter().enumerate() {
             if !ids.contains(&d.vehicle) {
                 return Err(bad(

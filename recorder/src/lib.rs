@@ -10,6 +10,8 @@
 //! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
 //!   ([`topics`], protobuf per [`proto`]) and, for the eye, a 3D scene and frame tree
 //!   ([`scene`], [`foxglove`]).
+//! - [`recover::recover`] rewrites the log of a recorder that died mid-run (a truncated file)
+//!   as a finished one, keeping every complete chunk.
 //! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
 //!   prints ([`report::table`]) and saves as JSON.
 //!
@@ -28,6 +30,7 @@
 pub mod error;
 pub mod foxglove;
 pub mod process;
+pub mod recover;
 pub mod proto;
 pub mod report;
 pub mod scene;

@@ -20,6 +20,13 @@
 //! incomplete ones, in tick order, then the remaining events — and finishes the file, so the
 //! log is valid however the run ended. A recording that is not the whole run, or lost data, ends
 //! with a `recorder` warning on `/events` saying so (beside the `recording` metadata).
+//!
+//! A plant that *died* (SIGKILL, a crash: its node is dead in the bus's liveness, asked at most
+//! every [`LIVENESS_EVERY`] while nothing arrives) unpublishes nothing, so it is found through the
+//! node list instead; the log then ends the same way, with a `process_died` event naming the
+//! plant. The recorder's own death cannot be written down by itself: its scheduled crash
+//! (`[[crashes]]`) SIGKILLs it before it writes the tick, and the launcher recovers what reached
+//! the disk ([`crate::recover`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -28,10 +35,10 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::PortFactory;
 use plant::bus::{
-    AgentOutput, Assignment, Bus, BusError, Event, EventKind, Ipc, Level, LinkSample, Ports,
-    RECORDER_BUFFER, Role, TickHeader, TruthState,
+    AgentOutput, Assignment, Bus, BusError, CrashSchedule, Event, EventKind, Ipc, Level,
+    LinkSample, Ports, RECORDER_BUFFER, Role, TickHeader, TruthState,
 };
-use plant::scenario::Scenario;
+use plant::scenario::{CrashProcess, Scenario};
 
 use crate::error::Error;
 use crate::writer::{End, LogWriter, Losses, Summary, TickData};
@@ -44,6 +51,10 @@ pub const FORCE_LAG_TICKS: u64 = 64;
 pub const PLANT_GONE_QUIET: Duration = Duration::from_millis(500);
 /// After the last tick, wait at most this long for the plant to leave (its last events).
 pub const END_GRACE: Duration = Duration::from_secs(3);
+/// After the plant's `end` event, the recording ends once nothing has arrived for this long.
+pub const END_QUIET: Duration = Duration::from_millis(50);
+/// While nothing arrives, how often the bus's liveness is asked whether the plant died.
+pub const LIVENESS_EVERY: Duration = Duration::from_millis(100);
 /// Buckets written between two drains at most, so that queues never fill while writing.
 const BUCKETS_PER_PASS: usize = 64;
 /// How far ahead of the next tick to write the recorder reads (see [`record`]). IMPORTANT: it
@@ -442,7 +453,18 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
     };
     let mut writer = LogWriter::create(out, scenario)?;
     let mut c = Collector::for_scenario(scenario);
-    let outcome = record(&bus, &ports, &subs, &mut c, &mut writer);
+    let crash = CrashSchedule::new(scenario, CrashProcess::Recorder, None);
+    // How the plant ended, when it ended before its last tick without its `end` event.
+    let mut plant_died: Option<&'static str> = None;
+    let outcome = record(
+        &bus,
+        &ports,
+        &subs,
+        &mut c,
+        &mut writer,
+        crash,
+        &mut plant_died,
+    );
     let end = match &outcome {
         Ok(end) => *end,
         Err(_) => End::BusError,
@@ -452,6 +474,20 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
         let _ = subs.drain(&mut c, false);
     }
     c.flush_all(&mut writer)?;
+    if let Some(how) = plant_died {
+        let k = c.next_tick();
+        writer.write_event(&Event::new(
+            k,
+            k as f64 * scenario.timing.control_period_s,
+            Role::Recorder,
+            EventKind::ProcessDied,
+            Level::Error,
+            &format!(
+                "the plant {how} after tick {}: the run ends here",
+                k.saturating_sub(1)
+            ),
+        ))?;
+    }
     // The log says so when it is not the whole run.
     let losses = c.losses();
     if end != End::Complete || losses.dropped() > 0 {
@@ -486,16 +522,48 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
     Ok(summary)
 }
 
+/// After the plant's `end` event: read until nothing has come for [`END_QUIET`] (a send held up
+/// by back-pressure may still be delivering to this subscriber), writing what is ready; the
+/// caller flushes the rest.
+fn finish_after_end(
+    bus: &Bus,
+    ports: &Ports,
+    subs: &Subs,
+    c: &mut Collector,
+    w: &mut LogWriter<std::io::BufWriter<std::fs::File>>,
+) -> Result<(), Error> {
+    let mut quiet = Instant::now();
+    while !c.done() {
+        let got = subs.drain(c, false)?;
+        let channel_gone =
+            c.links_started() && ports.links.dynamic_config().number_of_publishers() == 0;
+        let wrote = c.write_ready(w, usize::MAX, channel_gone)?;
+        if got > 0 || wrote > 0 {
+            quiet = Instant::now();
+        } else if quiet.elapsed() >= END_QUIET {
+            break;
+        }
+        if bus.node.wait(IDLE_WAIT).is_err() {
+            break;
+        }
+    }
+    Ok(())
+}
+
 fn record(
     bus: &Bus,
     ports: &Ports,
     subs: &Subs,
     c: &mut Collector,
     w: &mut LogWriter<std::io::BufWriter<std::fs::File>>,
+    crash: CrashSchedule,
+    plant_died: &mut Option<&'static str>,
 ) -> Result<End, Error> {
     let mut last_data = Instant::now();
     let plant_gone = || ports.truth.dynamic_config().number_of_publishers() == 0;
+    let mut asked = Instant::now();
     loop {
+        crash.check(c.next_tick());
         // IMPORTANT: read only as much as is written. Samples left in iceoryx2's queues hold the
         // fleet back (back-pressure); samples taken into memory would not, and a recorder slower
         // than the fleet would then grow without bound.
@@ -509,9 +577,30 @@ fn record(
         if c.done() {
             break;
         }
+        if c.saw_end() {
+            // The plant has closed its last tick, so every live process has sent all it will;
+            // the last ticks of a dead agent would otherwise wait for a lag the plant never
+            // builds up again (and the plant, lingering for the recorder, would wait too).
+            finish_after_end(bus, ports, subs, c, w)?;
+            return Ok(End::Complete);
+        }
         let pause = if got == 0 && wrote == 0 {
-            if c.started() && plant_gone() && last_data.elapsed() >= PLANT_GONE_QUIET {
+            let quiet = c.started() && last_data.elapsed() >= PLANT_GONE_QUIET;
+            if quiet && plant_gone() {
+                // Its ports are gone: it ended, or it died and a process that left since
+                // removed its remains (iceoryx2 cleans dead nodes up on the way out).
+                if !c.saw_end() {
+                    *plant_died = Some("ended before its last tick (its process is gone)");
+                }
                 return Ok(End::PlantGone);
+            }
+            // A killed plant stays a publisher on the truth service: ask the node list.
+            if quiet && asked.elapsed() >= LIVENESS_EVERY {
+                asked = Instant::now();
+                if !bus.node_alive("plant") {
+                    *plant_died = Some("died (its process is gone)");
+                    return Ok(End::PlantGone);
+                }
             }
             IDLE_WAIT
         } else {

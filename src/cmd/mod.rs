@@ -3,6 +3,7 @@
 mod bench;
 mod check;
 mod compare;
+mod recover;
 mod report;
 mod roles;
 mod run;
@@ -35,6 +36,8 @@ enum Command {
     Scenarios(scenarios::Args),
     /// Validate a scenario without running it.
     Check(check::Args),
+    /// Rewrite the log of a run whose recorder died as a finished, readable MCAP.
+    Recover(recover::Args),
     /// Measure ticks per second of the fleet (multi-process, in-process, Unix sockets).
     Bench(bench::Args),
     /// Run a large fleet for minutes, sampling every process's memory and the run's /dev/shm;
@@ -105,6 +108,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Report(a) => report::execute(a),
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
+        Command::Recover(a) => recover::execute(a),
         Command::Bench(a) => bench::execute(a),
         Command::Soak(a) => soak::execute(a),
         Command::SweepCh4(a) => sweep::execute(a),

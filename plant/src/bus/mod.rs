@@ -24,6 +24,7 @@ use iceoryx2::prelude::ZeroCopySend;
 mod agent_to_all;
 mod agent_to_recorder;
 mod channel_to_agent;
+mod crash;
 mod events;
 mod names;
 mod open;
@@ -33,8 +34,9 @@ mod plant_to_recorder;
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
 pub use channel_to_agent::LinkSample;
+pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
-pub use names::{parse_vehicle, vehicle_name};
+pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{
     Bus, BusError, Ipc, Ports, RECORDER_BUFFER, publisher, send_slice, spin_budget, wait_ready,
 };

@@ -20,6 +20,12 @@ pub fn parse_vehicle(s: &str) -> Option<VehicleId> {
     }
 }
 
+/// The iceoryx2 node name of vehicle `id`'s agent (`agent-L`, `agent-3`): what the bus's
+/// liveness ([`super::Bus::node_alive`]) is asked about.
+pub fn agent_node(id: VehicleId) -> String {
+    format!("agent-{}", vehicle_name(id))
+}
+
 pub(crate) const MEASUREMENTS: &str = "fleet/plant/measurements";
 pub(crate) const TRUTH: &str = "fleet/plant/truth";
 pub(crate) const AGENT_OUTPUT: &str = "fleet/agents/output";

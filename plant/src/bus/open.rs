@@ -41,6 +41,9 @@ pub enum BusError {
     /// SIGINT or SIGTERM.
     #[error("bus: termination requested")]
     Terminated,
+    /// A process this one cannot run without died (its node is dead on the bus).
+    #[error("bus: the {0} died (its process is gone) after tick {1}")]
+    Died(String, u64),
 }
 
 fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) -> BusError {
@@ -236,6 +239,53 @@ impl Bus {
             CallbackProgression::Continue
         });
         dead
+    }
+
+    /// Whether a process whose node is called `name` is alive on this run's bus. A node that
+    /// died (SIGKILL, a crash) or whose stale resources someone already removed is not; one whose
+    /// state cannot be read (permissions) counts as alive, so that doubt never kills a car.
+    ///
+    /// This is the bus's liveness: every process that must know whether another one is there
+    /// asks here, only when that other one has gone quiet (a node list costs a directory scan).
+    pub fn node_alive(&self, name: &str) -> bool {
+        use iceoryx2::node::{NodeState, NodeView};
+        let mut alive = false;
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            let named = |d: &Option<iceoryx2::node::NodeDetails>| {
+                d.as_ref().is_some_and(|d| d.name().to_string() == name)
+            };
+            alive |= match &state {
+                NodeState::Alive(view) => named(view.details()),
+                NodeState::Inaccessible(_) => true,
+                NodeState::Dead(_) | NodeState::Undefined(_) => false,
+            };
+            CallbackProgression::Continue
+        });
+        alive
+    }
+
+    /// Remove what the dead node `name` left on the bus: its ports leave every service, so that
+    /// publishers stop waiting for its queues (back-pressure would otherwise stall them once a
+    /// dead subscriber's queue is full). Returns whether a dead node of that name was found.
+    pub fn remove_dead(&self, name: &str) -> bool {
+        use iceoryx2::node::{NodeState, NodeView};
+        let mut dead = Vec::new();
+        let _ = Node::<Ipc>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state
+                && view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().to_string() == name)
+            {
+                dead.push(view);
+            }
+            CallbackProgression::Continue
+        });
+        let found = !dead.is_empty();
+        for view in dead {
+            let _ = view.blocking_remove_stale_resources(Duration::from_secs(1));
+        }
+        found
     }
 
     /// After its last tick a producer waits (at most `timeout`) until the recorder has left the
