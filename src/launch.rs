@@ -40,12 +40,17 @@ pub struct Overrides {
     pub duration_s: Option<f64>,
     /// `--baseline`.
     pub baseline: bool,
+    /// `--set KEY=VALUE`, applied to the TOML before it is read ([`crate::overrides`]).
+    pub set: Vec<crate::overrides::Setting>,
 }
 
 /// Load, override and validate a scenario; returns it with the law's warnings.
+///
+/// Order: `--set` on the TOML text, then `--seed`, `--duration`, `--baseline`, then the
+/// `[[draws]]` are resolved for the final seed, then everything is validated.
 pub fn load(arg: &str, o: &Overrides) -> Result<(Scenario, Vec<String>)> {
     let src = bundled::resolve(arg)?;
-    let mut s = Scenario::parse(&src.text, &src.path)?;
+    let mut s = crate::overrides::parse_scenario(&src.text, &src.path, &o.set)?;
     if let Some(seed) = o.seed {
         s.seed = seed;
     }
@@ -55,6 +60,7 @@ pub fn load(arg: &str, o: &Overrides) -> Result<(Scenario, Vec<String>)> {
     if o.baseline {
         s.control.baseline = true;
     }
+    s.resolve_draws(&src.path)?;
     s.validate(&src.path)?;
     let warnings = agents::control::validate(&s)
         .map_err(|e| InputError(format!("{}: {e}", src.path.display())))?;

@@ -13,6 +13,7 @@
 mod bundled;
 mod cmd;
 mod launch;
+mod overrides;
 mod signals;
 
 use clap::Parser;

@@ -16,6 +16,8 @@ mod ch3;
 mod ch4;
 // Chapter 5 (AFTCC): both scenarios as real fleets, the baseline, the fading; σ over ten lengths.
 mod ch5;
+// `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
+mod batch;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
 // re-assignment, leader-only tracking, clear failures, recovered logs, nothing left behind.
 mod crash;

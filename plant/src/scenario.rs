@@ -85,6 +85,10 @@ pub struct Scenario {
     /// Pass criteria of this scenario, used by tests and campaigns.
     #[serde(default)]
     pub expect: Expect,
+    /// Random draws of fault parameters for campaigns, resolved into `faults` when the scenario
+    /// is loaded ([`Scenario::resolve_draws`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub draws: Vec<Draw>,
 }
 
 fn default_seed() -> u64 {
@@ -544,16 +548,153 @@ impl Default for Record {
     }
 }
 
-/// What a run of this scenario must show to pass (checked by tests and campaigns).
+/// What a run of this scenario must show to pass (checked by tests, `fleet run` and `fleet
+/// batch` with `recorder::report::check`). Every criterion is optional; a scenario without any
+/// states nothing and is neither passed nor failed.
+///
+/// "Followers in the formation" are the followers not excluded: an excluded car has left the
+/// formation on purpose (chapter 3's severe faults), so its error to its old slot measures
+/// nothing, and whether it should have been excluded is `excluded`'s question.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Expect {
-    /// The RMS error is measured from this time on, s.
+    /// The RMS and max error are measured from this time on, s.
     pub settle_s: f64,
-    /// Every follower's RMS position error after `settle_s` at most this, m.
+    /// Every follower in the formation: RMS position error after `settle_s` at most this, m.
     pub max_rms_error_m: Option<f64>,
     /// Cars never closer than this, m.
     pub min_separation_m: Option<f64>,
+    /// Every follower in the formation: position error at the end of the run at most this, m.
+    pub max_final_error_m: Option<f64>,
+    /// Exactly these followers are excluded (`[]`: nobody), or `"faulty"`: exactly the followers
+    /// with a fault whose onset falls within the run (for drawn vehicles).
+    pub excluded: Option<Excluded>,
+    /// At most this many followers are excluded.
+    pub max_exclusions: Option<usize>,
+    /// Every fault whose onset falls within the run is detected (a `detected` event about its
+    /// vehicle) within this time of its onset, s.
+    pub max_detection_s: Option<f64>,
+    /// Every excluded follower is excluded within this time of its first fault's onset, s.
+    pub max_exclusion_s: Option<f64>,
+}
+
+impl Expect {
+    /// Whether the scenario states any pass criterion.
+    pub fn has_criteria(&self) -> bool {
+        self.max_rms_error_m.is_some()
+            || self.min_separation_m.is_some()
+            || self.max_final_error_m.is_some()
+            || self.excluded.is_some()
+            || self.max_exclusions.is_some()
+            || self.max_detection_s.is_some()
+            || self.max_exclusion_s.is_some()
+    }
+}
+
+/// See [`Expect::excluded`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Excluded {
+    /// Exactly these follower ids.
+    These(Vec<VehicleId>),
+    /// Exactly the faulty followers (`"faulty"`).
+    Faulty(FaultyTag),
+}
+
+/// The one word `"faulty"` of [`Excluded::Faulty`].
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultyTag {
+    /// `"faulty"`.
+    Faulty,
+}
+
+/// A random draw of fault parameters, for campaigns (`[[draws]]`, see docs/campaigns.md).
+///
+/// Each drawn quantity is a pure function of (scenario seed, draw index, quantity): a uniform
+/// from its own stream (the generator of [`crate::measure`], seeded through the same
+/// splitmix64 chain with its own domain tag), so adding one range to a draw never changes what
+/// another quantity draws, and the same seed always resolves to the same fault list. The draw
+/// *sets* the fields of the faults it names (it never adds to them), so resolving twice gives
+/// the same scenario.
+///
+/// ```toml
+/// [[draws]]
+/// faults = [0, 1]                        # indices into [[faults]], 0-based; all get the same values
+/// start_s = [10.0, 20.0]                 # onset uniform in [10, 20] s
+/// vehicle = [1, 2]                       # one of these followers, equally likely
+/// channel = ["drive", "steering"]        # one of these inputs
+/// signal = { constant = [-0.12, -0.08] } # any field of the fault's signal, uniform in [a, b]
+/// ```
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Draw {
+    /// The `[[faults]]` entries (0-based) this draw sets; they share every drawn value, so a
+    /// fault made of several entries (chapter 4's multiplicative + additive) moves as one.
+    pub faults: Vec<usize>,
+    /// Onset `start_s` uniform in [a, b], s.
+    #[serde(default)]
+    pub start_s: Option<[f64; 2]>,
+    /// `vehicle`: one of these followers.
+    #[serde(default)]
+    pub vehicle: Option<Vec<VehicleId>>,
+    /// `channel`: one of these inputs.
+    #[serde(default)]
+    pub channel: Option<Vec<ActuatorChannel>>,
+    /// Fields of `signal`, each uniform in its [a, b].
+    #[serde(default)]
+    pub signal: SignalRanges,
+}
+
+/// [a, b] ranges for the fields of a [`Signal`] (see there for their meaning and units).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct SignalRanges {
+    /// c.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub constant: Option<[f64; 2]>,
+    /// a.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exp_amplitude: Option<[f64; 2]>,
+    /// λ, 1/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exp_rate: Option<[f64; 2]>,
+    /// A.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sin_amplitude: Option<[f64; 2]>,
+    /// ω, rad/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sin_omega: Option<[f64; 2]>,
+    /// φ, rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sin_phase: Option<[f64; 2]>,
+}
+
+impl SignalRanges {
+    /// (field name, range) of every field, drawn or not, in a fixed order.
+    pub fn fields(&self) -> [(&'static str, Option<[f64; 2]>); 6] {
+        [
+            ("constant", self.constant),
+            ("exp_amplitude", self.exp_amplitude),
+            ("exp_rate", self.exp_rate),
+            ("sin_amplitude", self.sin_amplitude),
+            ("sin_omega", self.sin_omega),
+            ("sin_phase", self.sin_phase),
+        ]
+    }
+}
+
+/// Domain tag of the draw streams ("plant/drw"), separating them from noise and fading.
+const DRAW_DOMAIN: u64 = 0x706c_616e_742f_6472;
+
+/// A uniform in [0, 1) for (seed, draw, quantity): its own generator, 53 random bits.
+fn draw_unit(seed: u64, draw: usize, quantity: u64) -> f64 {
+    use crate::measure::splitmix64;
+    use rand::{Rng, SeedableRng};
+    let h = splitmix64(seed ^ DRAW_DOMAIN);
+    let h = splitmix64(h ^ draw as u64);
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(splitmix64(h ^ quantity));
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// A scenario that failed to load or validate. Each variant names the file and what is wrong.
@@ -599,7 +740,8 @@ impl Scenario {
             path: path.into(),
             source,
         })?;
-        let scenario = Self::parse(&text, path)?;
+        let mut scenario = Self::parse(&text, path)?;
+        scenario.resolve_draws(path)?;
         scenario.validate(path)?;
         Ok(scenario)
     }
@@ -988,6 +1130,8 @@ impl Scenario {
                 return Err(bad(&key, format!("must be a finite number, got {v}")));
             }
         }
+        self.check_expect(path)?;
+        self.check_draws(path)?;
         Ok(())
     }
 
@@ -1084,6 +1228,192 @@ impl Scenario {
             out.extend(v.map(|v| (k.to_string(), v)));
         }
         out
+    }
+}
+
+impl Scenario {
+    /// Resolve `[[draws]]` for this scenario's seed: set the drawn fields of the faults they
+    /// name (see [`Draw`]). Call it after any change to the seed and before [`Self::validate`];
+    /// the ranges are checked first, naming the key. Idempotent.
+    pub fn resolve_draws(&mut self, path: &Path) -> Result<(), ScenarioError> {
+        self.check_draws(path)?;
+        let seed = self.seed;
+        for (i, d) in self.draws.clone().iter().enumerate() {
+            let uniform = |q: u64, [a, b]: [f64; 2]| a + (b - a) * draw_unit(seed, i, q);
+            let pick = |q: u64, n: usize| ((draw_unit(seed, i, q) * n as f64) as usize).min(n - 1);
+            let vehicle = d.vehicle.as_ref().map(|v| v[pick(0, v.len())]);
+            let channel = d.channel.as_ref().map(|c| c[pick(1, c.len())]);
+            let start = d.start_s.map(|r| uniform(2, r));
+            let signal: Vec<(usize, f64)> = d
+                .signal
+                .fields()
+                .iter()
+                .enumerate()
+                .filter_map(|(k, (_, r))| r.map(|r| (k, uniform(3 + k as u64, r))))
+                .collect();
+            for &k in &d.faults {
+                let f = &mut self.faults[k];
+                if let Some(v) = vehicle {
+                    f.vehicle = v;
+                }
+                if let Some(c) = channel {
+                    f.channel = c;
+                }
+                if let Some(t) = start {
+                    f.start_s = t;
+                }
+                for &(field, x) in &signal {
+                    let s = &mut f.signal;
+                    *[
+                        &mut s.constant,
+                        &mut s.exp_amplitude,
+                        &mut s.exp_rate,
+                        &mut s.sin_amplitude,
+                        &mut s.sin_omega,
+                        &mut s.sin_phase,
+                    ][field] = x;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The `[expect]` bounds: finite and ≥ 0 (a NaN bound would fail, or pass, every run
+    /// without a word), excluded ids that are followers. Part of [`Self::validate`].
+    fn check_expect(&self, path: &Path) -> Result<(), ScenarioError> {
+        let e = &self.expect;
+        for (k, v) in [
+            ("expect.settle_s", Some(e.settle_s)),
+            ("expect.max_rms_error_m", e.max_rms_error_m),
+            ("expect.min_separation_m", e.min_separation_m),
+            ("expect.max_final_error_m", e.max_final_error_m),
+            ("expect.max_detection_s", e.max_detection_s),
+            ("expect.max_exclusion_s", e.max_exclusion_s),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(ScenarioError::Invalid {
+                    path: path.into(),
+                    key: k.into(),
+                    message: format!("must be a finite number ≥ 0, got {v}"),
+                });
+            }
+        }
+        if let Some(Excluded::These(ids)) = &e.excluded
+            && let Some(x) = ids.iter().find(|&&x| self.follower(x).is_none())
+        {
+            return Err(ScenarioError::Invalid {
+                path: path.into(),
+                key: "expect.excluded".into(),
+                message: format!("no follower {x}"),
+            });
+        }
+        Ok(())
+    }
+
+    /// Ranges, lists and indices of `[[draws]]`.
+    fn check_draws(&self, path: &Path) -> Result<(), ScenarioError> {
+        let bad = |key: String, message: String| ScenarioError::Invalid {
+            path: path.into(),
+            key,
+            message,
+        };
+        let range = |key: String, [a, b]: [f64; 2]| {
+            if a.is_finite() && b.is_finite() && a <= b {
+                Ok(())
+            } else {
+                Err(bad(
+                    key,
+                    format!("must be a range [a, b] of finite numbers with a ≤ b, got [{a}, {b}]"),
+                ))
+            }
+        };
+        let mut owner: Vec<Option<usize>> = vec![None; self.faults.len()];
+        for (i, d) in self.draws.iter().enumerate() {
+            let key = |k: &str| format!("draws[{i}].{k}");
+            if d.faults.is_empty() {
+                return Err(bad(key("faults"), "names no fault".into()));
+            }
+            for &k in &d.faults {
+                if k >= self.faults.len() {
+                    return Err(bad(
+                        key("faults"),
+                        format!(
+                            "no fault {k}: the scenario has {} [[faults]] (indices are 0-based)",
+                            self.faults.len()
+                        ),
+                    ));
+                }
+                if let Some(j) = owner[k].replace(i) {
+                    return Err(bad(
+                        key("faults"),
+                        format!("faults[{k}] is already drawn by draws[{j}]: one draw per fault"),
+                    ));
+                }
+            }
+            if let Some(r) = d.start_s {
+                range(key("start_s"), r)?;
+                if r[0] < 0.0 {
+                    return Err(bad(
+                        key("start_s"),
+                        format!("onsets must be ≥ 0, got {}", r[0]),
+                    ));
+                }
+                for &k in &d.faults {
+                    if let Some(e) = self.faults[k].end_s.filter(|&e| e <= r[1]) {
+                        return Err(bad(
+                            key("start_s"),
+                            format!(
+                                "faults[{k}] ends at {e} s, not after every onset up to {} s",
+                                r[1]
+                            ),
+                        ));
+                    }
+                }
+            }
+            if let Some(v) = &d.vehicle {
+                if v.is_empty() {
+                    return Err(bad(
+                        key("vehicle"),
+                        "an empty list: name at least one follower".into(),
+                    ));
+                }
+                if let Some(x) = v.iter().find(|&&x| self.follower(x).is_none()) {
+                    return Err(bad(key("vehicle"), format!("no follower {x}")));
+                }
+            }
+            if d.channel.as_ref().is_some_and(|c| c.is_empty()) {
+                return Err(bad(
+                    key("channel"),
+                    "an empty list: name at least one channel".into(),
+                ));
+            }
+            for (name, r) in d.signal.fields() {
+                let Some(r) = r else { continue };
+                range(key(&format!("signal.{name}")), r)?;
+                for &k in &d.faults {
+                    let kind = self.faults[k].kind;
+                    if kind == FaultKind::Severe {
+                        return Err(bad(
+                            key(&format!("signal.{name}")),
+                            format!("faults[{k}] is severe: it has no signal to draw"),
+                        ));
+                    }
+                    if kind == FaultKind::Multiplicative
+                        && name == "constant"
+                        && !(r[0] >= 0.0 && r[1] < 1.0)
+                    {
+                        return Err(bad(
+                            key("signal.constant"),
+                            format!(
+                                "faults[{k}] is multiplicative: γ must lie in [0, 1), got [{}, {}]",
+                                r[0], r[1]
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 

@@ -1,5 +1,6 @@
 //! One file per subcommand; roles of a run are hidden subcommands.
 
+mod batch;
 mod bench;
 mod check;
 mod compare;
@@ -38,6 +39,8 @@ enum Command {
     Check(check::Args),
     /// Rewrite the log of a run whose recorder died as a finished, readable MCAP.
     Recover(recover::Args),
+    /// A campaign: seeds × `--set` values, each a real fleet run, judged by `[expect]`.
+    Batch(batch::Args),
     /// Measure ticks per second of the fleet (multi-process, in-process, Unix sockets).
     Bench(bench::Args),
     /// Run a large fleet for minutes, sampling every process's memory and the run's /dev/shm;
@@ -109,6 +112,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
         Command::Recover(a) => recover::execute(a),
+        Command::Batch(a) => batch::execute(a),
         Command::Bench(a) => bench::execute(a),
         Command::Soak(a) => soak::execute(a),
         Command::SweepCh4(a) => sweep::execute(a),

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use crate::cmd::InputError;
 use crate::{bundled, launch};
 
 /// Arguments of `fleet run`.
@@ -24,6 +25,10 @@ pub struct Args {
     /// Run the chapter's nominal law: fault tolerance and fading compensation off.
     #[arg(long)]
     pub baseline: bool,
+    /// Change one key of the scenario before it is read: a dotted TOML path and a value,
+    /// e.g. `--set control.gains.k_c=[3,3]`, `--set fading.0.sigma=0.1` (docs/campaigns.md).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -41,6 +46,7 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         seed: a.seed,
         duration_s: a.duration,
         baseline: a.baseline,
+        set: settings(&a.set)?,
     };
     let (scenario, warnings) = launch::load(&name, &o)?;
     for w in &warnings {
@@ -68,10 +74,21 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }
     let report = recorder::report::report(&out)?;
+    let verdict = scenario
+        .expect
+        .has_criteria()
+        .then(|| recorder::report::check(&report, &scenario.expect));
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
+        // stdout stays the report alone, for scripts; the verdict goes beside it.
+        if let Some(v) = &verdict {
+            eprint!("{}", verdict_text(v));
+        }
     } else {
         print!("{}", recorder::report::table(&report));
+        if let Some(v) = &verdict {
+            print!("{}", verdict_text(v));
+        }
         let rate = scenario.ticks() as f64 / finished.wall.as_secs_f64();
         println!(
             "log: {}  ({} ticks in {:.1} s wall, {:.0} ticks/s)",
@@ -82,4 +99,36 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         );
     }
     Ok(0)
+}
+
+/// `--set` arguments of `fleet run`: one value each (several are `fleet batch`'s).
+fn settings(args: &[String]) -> anyhow::Result<Vec<crate::overrides::Setting>> {
+    let specs = crate::overrides::parse_specs(args).map_err(InputError)?;
+    specs
+        .into_iter()
+        .map(|mut s| {
+            if s.values.len() != 1 {
+                return Err(InputError(format!(
+                    "--set {}: `fleet run` takes one value per key ({} given); `fleet batch` runs several",
+                    s.key,
+                    s.values.len()
+                ))
+                .into());
+            }
+            Ok(s.values.remove(0))
+        })
+        .collect()
+}
+
+/// The scenario's `[expect]` verdict after the table: `expect: pass`, or each failed criterion.
+fn verdict_text(fails: &[String]) -> String {
+    if fails.is_empty() {
+        "expect: pass\n".to_string()
+    } else {
+        let mut s = format!("expect: FAIL ({} criteria)\n", fails.len());
+        for f in fails {
+            s.push_str(&format!("  {f}\n"));
+        }
+        s
+    }
 }
