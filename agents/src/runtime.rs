@@ -57,8 +57,9 @@ pub struct Agent {
     period: f64,
     incoming: Vec<Link>,
     heard: BTreeMap<VehicleId, (u64, LinkSample)>,
-    /// Senders whose link to this car carried `valid = 0`, since that tick.
-    silent_since: BTreeMap<VehicleId, u64>,
+    /// Senders whose link to this car carried `valid = 0`: since which tick, and when the bus's
+    /// liveness was last asked about them.
+    silent_since: BTreeMap<VehicleId, (u64, Option<u64>)>,
     /// Neighbours whose process is gone.
     dead: BTreeSet<VehicleId>,
     /// The channel's process is gone.
@@ -124,23 +125,27 @@ impl Agent {
                 self.heard.insert(l.from, (tick, *l));
                 self.silent_since.remove(&l.from);
             } else {
-                self.silent_since.entry(l.from).or_insert(tick);
+                self.silent_since.entry(l.from).or_insert((tick, None));
             }
         }
     }
 
     /// Neighbours to look up in the bus's liveness before tick `k`: those whose link fell silent
-    /// at tick k − 1, and every [`RECHECK_SILENT`] ticks those that stayed silent.
-    pub fn suspects(&self, k: u64) -> Vec<VehicleId> {
-        self.silent_since
-            .iter()
-            .filter(|(id, _)| !self.dead.contains(id))
-            .filter(|&(_, &since)| {
-                let age = k.saturating_sub(since);
-                age == 1 || (age > 1 && age % RECHECK_SILENT == 1)
-            })
-            .map(|(id, _)| *id)
-            .collect()
+    /// since the last tick (heard at tick k − 1 in the normal case, so every receiver asks on the
+    /// same tick), and every [`RECHECK_SILENT`] ticks those that stayed silent. Each one returned
+    /// counts as asked at tick `k`.
+    pub fn suspects(&mut self, k: u64) -> Vec<VehicleId> {
+        let mut out = Vec::new();
+        for (id, (_, asked)) in self.silent_since.iter_mut() {
+            if self.dead.contains(id) {
+                continue;
+            }
+            if asked.is_none_or(|a| k >= a + RECHECK_SILENT) {
+                *asked = Some(k);
+                out.push(*id);
+            }
+        }
+        out
     }
 
     /// Neighbour `id`'s process is gone (the bus's liveness says so): from tick `k` on it is

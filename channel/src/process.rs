@@ -278,7 +278,7 @@ impl Channel {
         let heard = self.pending.get(&k);
         (0..self.senders.len())
             .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
-            .filter(|&id| !heard.is_some_and(|h| h[id].is_some()))
+            .filter(|&id| heard.is_none_or(|h| h[id].is_none()))
             .map(|id| id as VehicleId)
             .collect()
     }

@@ -313,11 +313,23 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 if sim.simulated(id) {
                     sim.set_command(id, [0.0; 2], false);
                 }
+                let what = if sim.simulated(id) {
+                    "its car's motors are off for good"
+                } else {
+                    "it runs no car; its neighbours stop hearing it"
+                };
                 emit(
-                    Event::new(k, t, Role::Plant, EventKind::ProcessDied, Level::Error, &format!(
-                        "agent {} died (its process is gone) before tick {k}: its car's motors are off for good",
-                        vehicle_name(id)
-                    ))
+                    Event::new(
+                        k,
+                        t,
+                        Role::Plant,
+                        EventKind::ProcessDied,
+                        Level::Error,
+                        &format!(
+                            "agent {} died (its process is gone) before tick {k}: {what}",
+                            vehicle_name(id)
+                        ),
+                    )
                     .vehicle(id),
                     &mut seq,
                 )?;

@@ -252,7 +252,7 @@ impl Bus {
         let mut alive = false;
         let _ = Node::<Ipc>::list(self.node.config(), |state| {
             let named = |d: &Option<iceoryx2::node::NodeDetails>| {
-                d.as_ref().is_some_and(|d| d.name().to_string() == name)
+                d.as_ref().is_some_and(|d| d.name().as_str() == name)
             };
             alive |= match &state {
                 NodeState::Alive(view) => named(view.details()),
@@ -275,7 +275,7 @@ impl Bus {
                 && view
                     .details()
                     .as_ref()
-                    .is_some_and(|d| d.name().to_string() == name)
+                    .is_some_and(|d| d.name().as_str() == name)
             {
                 dead.push(view);
             }
