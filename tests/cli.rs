@@ -99,8 +99,12 @@ fn nan_is_refused() {
     check_fails("nan", Some(&text), &["duration_s"]);
 }
 
+/// A refused scenario is refused before anything exists: no process, no shared memory. (This only
+/// shows that validation comes first; that a run which fails *after* its processes and shared
+/// memory exist leaves nothing either is what `tests/crash.rs` checks, for every process that
+/// can die.)
 #[test]
-fn a_failed_run_leaves_no_shared_memory() {
+fn a_refused_run_starts_nothing() {
     let dir = TempDir::new("noshm");
     std::fs::write(dir.path("s.toml"), GOOD.replace("id = 2", "id = 3")).unwrap();
     let child = std::process::Command::new(crate::util::bin())
@@ -116,6 +120,55 @@ fn a_failed_run_leaves_no_shared_memory() {
     // A run's prefix is fleet<launcher pid>x…
     let left = shm_entries(&format!("fleet{pid}x"));
     assert!(left.is_empty(), "left behind: {left:?}");
+    let run_dir = std::env::temp_dir();
+    let runs: Vec<_> = std::fs::read_dir(&run_dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&format!("fleet{pid}x"))
+        })
+        .collect();
+    assert!(runs.is_empty(), "a run directory was created: {runs:?}");
+}
+
+#[test]
+fn a_bad_crash_is_refused_naming_the_key() {
+    let crash = |body: &str| format!("{GOOD}\n[[crashes]]\n{body}\n");
+    check_fails(
+        "crash-vehicle",
+        Some(&crash("process = \"agent\"\nvehicle = 9\nstart_s = 0.5")),
+        &["crashes[0].vehicle", "no vehicle 9"],
+    );
+    check_fails(
+        "crash-novehicle",
+        Some(&crash("process = \"agent\"\nstart_s = 0.5")),
+        &["crashes[0].vehicle"],
+    );
+    check_fails(
+        "crash-channel-vehicle",
+        Some(&crash("process = \"channel\"\nvehicle = 1\nstart_s = 0.5")),
+        &["crashes[0].vehicle", "only an agent crash"],
+    );
+    check_fails(
+        "crash-late",
+        Some(&crash("process = \"plant\"\nstart_s = 1.0")),
+        &["crashes[0].start_s", "within the run"],
+    );
+    check_fails(
+        "crash-kind",
+        Some(&crash("process = \"radio\"\nstart_s = 0.5")),
+        &["unknown variant `radio`"],
+    );
+    check_fails(
+        "crash-twice",
+        Some(&format!(
+            "{}[[crashes]]\nprocess = \"recorder\"\nstart_s = 0.2\n",
+            crash("process = \"recorder\"\nstart_s = 0.5")
+        )),
+        &["crashes[1]", "already kills"],
+    );
 }
 
 #[test]
