@@ -156,11 +156,19 @@ fn a_scheduled_agent_crash_is_logged_the_rest_reassign_and_the_log_repeats() {
 #[test]
 fn an_external_sigkill_of_an_agent_is_the_same_case() {
     let dir = TempDir::new("crash-kill3");
-    let s = crash_scenario(&dir.0, "s.toml", 12.0, "");
+    // Longer than the scheduled case: the kill lands anywhere in the first seconds, and how
+    // long re-forming takes depends on where on the circle the cars are then.
+    let s = crash_scenario(&dir.0, "s.toml", 16.0, "");
     let child = spawn(&dir.0, &s, "k.mcap");
     let victim = wait_for_role(child.id(), &["--vehicle", "3"]);
-    // Let the fleet run a little (the plant waits for every process before tick 0).
-    std::thread::sleep(Duration::from_millis(1500));
+    // Kill it once the fleet runs, whatever the machine's load (a fixed sleep is not): a log
+    // past 1 MB is half a simulated second of ticks (about 1.7 MB/s). Before tick 0 the plant
+    // would still be waiting for the dead agent to connect.
+    let t0 = Instant::now();
+    while std::fs::metadata(dir.path("k.mcap")).map_or(0, |m| m.len()) < 1_000_000 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
+        std::thread::sleep(Duration::from_millis(5));
+    }
     assert!(
         Command::new("kill")
             .args(["-KILL", &victim.to_string()])
@@ -177,11 +185,12 @@ fn an_external_sigkill_of_an_agent_is_the_same_case() {
     assert!(stderr(&o).contains("agent 3 was killed by signal 9"));
     python_validate(&dir.path("k.mcap"));
     let log = recorder::Log::load(&dir.path("k.mcap")).unwrap();
-    let t = check_reassigned(&log, 12.0);
+    let died = events(&log, "process_died");
     assert!(
-        t < 10.0,
-        "killed at t = {t}: too late to see the re-formation"
+        died.first().is_some_and(|d| d.0 < 6.0),
+        "killed too late to see the re-formation: {died:?}"
     );
+    check_reassigned(&log, 16.0);
 }
 
 #[test]

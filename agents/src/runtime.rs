@@ -68,7 +68,7 @@ pub struct Agent {
 }
 
 /// How often (ticks) a neighbour that stays silent is looked up again in the bus's liveness.
-const RECHECK_SILENT: u64 = 1024;
+const RECHECK_SILENT: u64 = 64;
 
 impl Agent {
     /// The controller of vehicle `me` in `s` (the leader's when `me` is [`LEADER`]).

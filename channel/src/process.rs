@@ -52,6 +52,9 @@ use crate::fading::{Schedule, fade};
 /// Longest single wait on the inbox: how often the loop checks for SIGINT/SIGTERM.
 pub const WAIT_SLICE: Duration = Duration::from_millis(100);
 
+/// How often (ticks) a sender that fell silent alive is looked up again in the bus's liveness.
+const RECHECK_SILENT: u64 = 64;
+
 /// How often (in ticks) the loop checks for SIGINT/SIGTERM while data keeps it busy.
 const ALIVE_EVERY: u64 = 1024;
 
@@ -134,6 +137,21 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             }
         }
 
+        // A sender that fell silent alive and died since: say so, once.
+        if k % RECHECK_SILENT == 0 {
+            for id in channel.silent_alive() {
+                if !bus.node_alive(&agent_node(id)) {
+                    channel.mark_dead(id);
+                    let e = channel.died_while_silent(id, k, t);
+                    events_pub.send_copy(e).map_err(|e| Error::Port {
+                        what: "send",
+                        port: "fleet/events",
+                        tick: k,
+                        message: format!("{e:?}"),
+                    })?;
+                }
+            }
+        }
         let (samples, events) = channel.publish(k, t, deadline);
         for e in events {
             events_pub.send_copy(e).map_err(|e| Error::Port {
@@ -281,6 +299,33 @@ impl Channel {
             .filter(|&id| heard.is_none_or(|h| h[id].is_none()))
             .map(|id| id as VehicleId)
             .collect()
+    }
+
+    /// Senders declared silent (alive when they fell silent) not known dead.
+    fn silent_alive(&self) -> Vec<VehicleId> {
+        (0..self.senders.len())
+            .filter(|&id| self.senders[id] && self.silent[id] && !self.dead[id])
+            .map(|id| id as VehicleId)
+            .collect()
+    }
+
+    /// The event of a silent sender found dead at tick `k` (time `t`).
+    fn died_while_silent(&mut self, id: VehicleId, k: u64, t: f64) -> Event {
+        let mut e = Event::new(
+            k,
+            t,
+            Role::Channel,
+            EventKind::Warning,
+            Level::Warning,
+            &format!(
+                "agent {} died (its process is gone) while silent: its links carry valid = 0 for good",
+                vehicle_name(id)
+            ),
+        )
+        .vehicle(id);
+        e.seq = self.seq;
+        self.seq = self.seq.wrapping_add(1);
+        e
     }
 
     /// Sender `id`'s process is gone: silent from now on, for good.

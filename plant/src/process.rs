@@ -54,6 +54,9 @@ pub struct Outcome {
     pub missed: u64,
 }
 
+/// How often (ticks) an agent that fell silent alive is looked up again in the bus's liveness.
+const RECHECK_SILENT: u64 = 64;
+
 /// How long the plant waits for every process of the run to connect.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -365,7 +368,9 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         }
         if k % 1024 == 0 {
             bus.alive()?;
-            // A controller that fell silent alive and died since would otherwise never be named.
+        }
+        // A controller that fell silent alive and died since would otherwise never be named.
+        if k % RECHECK_SILENT == 0 {
             for i in 0..slots {
                 if silent[i] && !dead[i] && !bus.node_alive(&agent_node(i as u32)) {
                     dead[i] = true;
