@@ -245,6 +245,13 @@ fn a_dead_channel_leaves_every_car_on_the_leader_and_the_run_finishes() {
         "{:?}",
         all_messages(&log)
     );
+    // Keyed on ticks here too: the death, the fallback and the log repeat message for message.
+    let o = finish(spawn(&dir.0, &s, "d.mcap"));
+    assert!(o.status.success(), "{}", describe(&["run again"], &o));
+    assert!(
+        messages(&dir.path("c.mcap")) == messages(&dir.path("d.mcap")),
+        "logs differ"
+    );
 }
 
 #[test]
