@@ -350,8 +350,16 @@ fn supervise(
                 recorder_died = Some(describe(st));
                 failure = Some(format!("the recorder {} during the run", describe(st)));
             } else if i == plant {
+                // Its own last word says why, when it had one (an error, not a signal).
+                let why = p
+                    .stderr_tail()
+                    .lines()
+                    .rev()
+                    .find_map(|l| l.strip_prefix("fleet: error: ").map(str::to_string))
+                    .map(|w| format!(": {w}"))
+                    .unwrap_or_default();
                 failure = Some(format!(
-                    "the plant {} during the run (the recorder ended the log at its last tick)",
+                    "the plant {}{why} (the recorder ended the log at its last tick)",
                     describe(st)
                 ));
             } else if running && (i == channel || p.name.starts_with("agent")) {

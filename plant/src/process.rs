@@ -76,10 +76,21 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
 
     // Start only when every process of the run is connected: a sample sent before a subscriber
     // exists is lost to it.
+    // A process that dies before tick 0 would never connect: say so at once, not after the
+    // timeout (asked every tenth of a second; the poll below is every millisecond).
+    let mut polls = 0u32;
+    let mut died: Option<String> = None;
     bus.wait_until(
         CONNECT_TIMEOUT,
         "every process of the run to connect",
         || {
+            polls += 1;
+            if polls % 100 == 0
+                && let Some(d) = bus.dead_nodes().into_iter().next()
+            {
+                died = Some(d);
+                return true;
+            }
             let m = ports.measurements.dynamic_config();
             let o = ports.agent_output.dynamic_config();
             let l = ports.links.dynamic_config();
@@ -95,6 +106,9 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
         },
     )?;
+    if let Some(d) = died {
+        return Err(BusError::DiedBeforeStart(d));
+    }
 
     let mut sim = Sim::new(s);
     let ticks = s.ticks();

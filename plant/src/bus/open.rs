@@ -44,6 +44,9 @@ pub enum BusError {
     /// A process this one cannot run without died (its node is dead on the bus).
     #[error("bus: the {0} died (its process is gone) after tick {1}")]
     Died(String, u64),
+    /// A process of the run died before the run started (its node, named here, is dead).
+    #[error("bus: `{0}` died (its process is gone) before the run started")]
+    DiedBeforeStart(String),
 }
 
 fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) -> BusError {
