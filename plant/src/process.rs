@@ -85,7 +85,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         "every process of the run to connect",
         || {
             polls += 1;
-            if polls % 100 == 0
+            if polls.is_multiple_of(100)
                 && let Some(d) = bus.dead_nodes().into_iter().next()
             {
                 died = Some(d);
