@@ -288,17 +288,21 @@ impl Channel {
 
     /// Whether every sender not known to be silent or dead has delivered tick `k`.
     fn complete(&self, k: u64) -> bool {
-        self.missing(k).is_empty()
+        // Asked on every wake-up of the hot loop: no allocation.
+        self.missing_iter(k).next().is_none()
     }
 
     /// The senders not known to be silent or dead that have not delivered tick `k`.
     fn missing(&self, k: u64) -> Vec<VehicleId> {
+        self.missing_iter(k).collect()
+    }
+
+    fn missing_iter(&self, k: u64) -> impl Iterator<Item = VehicleId> + '_ {
         let heard = self.pending.get(&k);
         (0..self.senders.len())
             .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
-            .filter(|&id| heard.is_none_or(|h| h[id].is_none()))
+            .filter(move |&id| heard.is_none_or(|h| h[id].is_none()))
             .map(|id| id as VehicleId)
-            .collect()
     }
 
     /// Senders declared silent (alive when they fell silent) not known dead.
