@@ -22,7 +22,9 @@
 //! (the largest sample of the phase's last quarter) exceeds the largest sample of its second
 //! quarter (the first allocations are over by then) by at most the tolerance; the run's shared
 //! memory gains no entry and no byte between those quarters; nothing of the run is left in
-//! /dev/shm once it has ended; and the run itself succeeded. Any failure: exit status 1.
+//! /dev/shm once it has ended; and the run itself succeeded, no process of it dying on the way
+//! (the fleet carries on without a dead agent, but the running phase ends there). Any failure:
+//! exit status 1.
 //!
 //! The processes are found as this process's children (the launcher spawns every role itself),
 //! the run's iceoryx2 prefix from their command lines, so the launcher needs no hook for this.
@@ -504,6 +506,13 @@ pub fn execute(a: Args) -> Result<i32> {
     let mut verdict = judge(&samples, a.tolerance_kib, &leftovers);
     if let Err(e) = launch::outcome(&finished) {
         verdict.failures.insert(0, format!("the run failed: {e}"));
+    }
+    // The fleet carries on without a dead agent, but the soak's running phase ends with it: what
+    // came after was never judged.
+    for c in &finished.casualties {
+        verdict.failures.push(format!(
+            "{c}: the running phase, and so the verdict, ends there"
+        ));
     }
     let shm_last = samples
         .iter()
