@@ -248,13 +248,15 @@ impl Log {
                             ),
                         )
                     })?;
-                if !numbering.contains_key(&schema.id) {
-                    let n = proto::field_numbers(&schema.name, &schema.data).map_err(|e| {
-                        Error::format(path, format!("{topic}: schema {}: {e}", schema.name))
-                    })?;
-                    numbering.insert(schema.id, n);
+                match numbering.entry(schema.id) {
+                    std::collections::hash_map::Entry::Occupied(e) => Some(&*e.into_mut()),
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        let n = proto::field_numbers(&schema.name, &schema.data).map_err(|e| {
+                            Error::format(path, format!("{topic}: schema {}: {e}", schema.name))
+                        })?;
+                        Some(&*e.insert(n))
+                    }
                 }
-                numbering.get(&schema.id)
             } else {
                 None
             };

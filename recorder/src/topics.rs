@@ -658,10 +658,9 @@ fn object(
     .to_string()
 }
 
-/// Schema names of the fleet's topics.
+/// Names of the fleet's JSON schemas. Protobuf schemas are named by their message
+/// (`fleet.VehicleState`, …, [`crate::proto::diagnostics_name`]).
 pub mod schema_name {
-    //! Protobuf schemas are named by their message (`fleet.VehicleState`, …,
-    //! [`crate::proto::diagnostics_name`]); these are the JSON ones.
     /// [`super::EventMsg`].
     pub const EVENT: &str = "fleet.Event";
     /// [`super::AssignmentMsg`].
