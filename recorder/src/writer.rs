@@ -1,5 +1,5 @@
-//! The MCAP writer: one file per run, chunked, zstd-compressed, with message indexes and a
-//! summary, readable by Foxglove and by the official MCAP readers.
+//! The MCAP writer: one file per run, chunked, zstd-compressed, with chunk indexes (time ranges)
+//! and a summary, readable by Foxglove and by the official MCAP readers.
 //!
 //! The per-tick topics (state, reference, diagnostics, error, links) carry protobuf (`protobuf`
 //! message encoding over a `protobuf` schema holding a `FileDescriptorSet`, see [`crate::proto`]);
@@ -51,8 +51,10 @@ pub const META_RECORDING: &str = "recording";
 /// `plant::bus`).
 const NONE: u32 = u32::MAX;
 
-/// Target uncompressed chunk size, bytes.
-const CHUNK_SIZE: u64 = 1 << 20;
+/// Target uncompressed chunk size, bytes: about a second of a 4-follower fleet. The writer holds
+/// one chunk index per chunk until the summary is written, so this divides the recorder's only
+/// memory that grows with the run; a crashed recorder loses at most the chunk being written.
+const CHUNK_SIZE: u64 = 4 << 20;
 
 /// One tick's data as the recorder collected it. Any part may be missing (empty) when the run
 /// ended early or a process died; what is there is written.
@@ -268,6 +270,12 @@ impl<W: Write + Seek> LogWriter<W> {
                 mcap::LIBRARY_IDENTIFIER
             ))
             .chunk_size(Some(CHUNK_SIZE))
+            // No per-channel message indexes: a reader decompresses a whole chunk to read any
+            // message of it anyway, and the chunk indexes (time ranges, offsets) are what seeking
+            // uses. Kept, they made every chunk index hold one offset per channel (~4 KiB at 16
+            // followers) in the recorder's memory until the end: ~75 B per tick, unbounded
+            // (docs/robustness.md).
+            .emit_message_indexes(false)
             // IMPORTANT: multi-threaded zstd output depends on the thread count, i.e. on the
             // machine; single-threaded output depends only on the input.
             .compression_threads(0);
