@@ -6,6 +6,10 @@ use crate::util::{TempDir, describe, fleet};
 #[test]
 fn a_small_soak_passes_with_every_process_in_its_table() {
     let dir = TempDir::new("soak-pass");
+    // IMPORTANT: 7 s of wall time cannot tell growth from warm-up: on a loaded machine the
+    // recorder's buffers (pending ticks under back-pressure, the chunk being compressed) reach
+    // their size late in so short a run, by up to ~1.2 MiB. The tolerance here is the command's
+    // check, not the soak's verdict on memory, which is docs/robustness.md's 600 s run.
     let args = [
         "soak",
         "--followers",
@@ -14,6 +18,8 @@ fn a_small_soak_passes_with_every_process_in_its_table() {
         "30",
         "--sample-every",
         "0.2",
+        "--tolerance-kib",
+        "8192",
     ];
     let out = fleet(&dir.0, &args);
     let text = String::from_utf8_lossy(&out.stdout);
