@@ -64,6 +64,8 @@ pub enum AgentError {
 
 /// How long the links of the previous tick may be late before the agent asks whether the
 /// channel is still alive (and again every so long while they stay late).
+/// No tick for this long: time to ask whether the plant is still there.
+const TICK_SILENCE: Duration = Duration::from_millis(100);
 const CHANNEL_CHECK: Duration = Duration::from_millis(20);
 
 /// How long an agent waits for a tick before it decides the plant is gone.
@@ -126,7 +128,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
                 meas.has_samples().unwrap_or(true)
             })
             .map_err(bus_err)?;
-            if !ready {
+            // IMPORTANT: `ready` is also false after a stale wake-up (a notification left
+            // pending while spinning), a fifth of all ticks; only a real silence may cost a node
+            // list, which is a directory scan that parses every node's TOML.
+            if !ready && last_tick.elapsed() >= TICK_SILENCE {
                 bus.alive().map_err(bus_err)?;
                 // Before tick 0 the plant may simply not have started yet.
                 if k > 0 && !bus.node_alive("plant") {

@@ -125,8 +125,12 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             };
             // IMPORTANT: events coalesce; the data is in the subscriber, drained above after
             // every wake-up, never in the event.
+            let waited = Instant::now();
             let woken = wait_ready(&inbox, wait, || outputs.has_samples().unwrap_or(true))?;
-            if !woken {
+            // IMPORTANT: `woken` is also false after a stale wake-up (a notification left pending
+            // while spinning), many times a second; only a whole silent slice may cost node lists
+            // (a directory scan that parses every node's TOML, per sender asked).
+            if !woken && waited.elapsed() >= wait {
                 bus.alive()?;
                 if first_seen.is_some() {
                     find_dead(&bus, &mut channel, k);

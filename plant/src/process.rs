@@ -252,12 +252,14 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             if now >= until {
                 break;
             }
-            let ready = wait_ready(
-                &inbox,
-                (until - now).min(Duration::from_millis(100)),
-                || links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true),
-            )?;
-            if !ready {
+            let slice = (until - now).min(Duration::from_millis(100));
+            let ready = wait_ready(&inbox, slice, || {
+                links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true)
+            })?;
+            // IMPORTANT: `ready` is also false after a stale wake-up (a notification left pending
+            // while spinning); only a whole silent slice may cost node lists (a directory scan
+            // that parses every node's TOML).
+            if !ready && now.elapsed() >= slice {
                 bus.alive()?;
                 // A whole wait slice without links: is the channel still there?
                 if !links_done && !channel_dead && !bus.node_alive("channel") {
