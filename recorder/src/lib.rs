@@ -30,8 +30,8 @@
 pub mod error;
 pub mod foxglove;
 pub mod process;
-pub mod recover;
 pub mod proto;
+pub mod recover;
 pub mod report;
 pub mod scene;
 pub mod topics;

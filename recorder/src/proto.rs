@@ -187,7 +187,10 @@ fn message_proto(name: &str, fields: &[(String, Kind)]) -> DescriptorProto {
 }
 
 fn owned(t: &Table) -> Vec<(String, Kind)> {
-    t.fields.iter().map(|f| (f.name.to_string(), f.kind)).collect()
+    t.fields
+        .iter()
+        .map(|f| (f.name.to_string(), f.kind))
+        .collect()
 }
 
 /// The encoded `FileDescriptorSet` of a message `name` with these fields, with the nested
@@ -445,7 +448,10 @@ impl<'a> Decoded<'a> {
 
 /// The field numbers of a schema's top-level message, by name, as the file itself describes
 /// them (so a log is read by its own schema, not by this build's tables).
-pub fn field_numbers(schema_name: &str, data: &[u8]) -> Result<HashMap<String, usize>, DecodeError> {
+pub fn field_numbers(
+    schema_name: &str,
+    data: &[u8],
+) -> Result<HashMap<String, usize>, DecodeError> {
     let set = FileDescriptorSet::decode(data).map_err(|e| DecodeError(e.to_string()))?;
     let short = schema_name.rsplit('.').next().unwrap_or(schema_name);
     let msg = set
@@ -475,10 +481,18 @@ mod tests {
             .bool(true)
             .bool(false)
             .message(&KINEMATICS, |e| {
-                e.double(1.0).double(-2.0).double(0.1).double(1.2).double(0.0);
+                e.double(1.0)
+                    .double(-2.0)
+                    .double(0.1)
+                    .double(1.2)
+                    .double(0.0);
             })
             .message(&KINEMATICS, |e| {
-                e.double(0.5).double(-1.0).double(0.05).double(0.6).double(0.0);
+                e.double(0.5)
+                    .double(-1.0)
+                    .double(0.05)
+                    .double(0.6)
+                    .double(0.0);
             });
         let d = Decoded::parse(&buf).unwrap();
         assert_eq!(d.double(1), 1.5);

@@ -170,10 +170,7 @@ impl SceneBuilder {
             let color = health_color(health, motors);
             entities.push(car_entity(ts, &name, s.x, s.y, s.phi, color, &name));
             transforms.push(frame(ts, &name, s.x, s.y, s.phi));
-            let (last, trail) = self
-                .trails
-                .entry(s.vehicle)
-                .or_insert((0, VecDeque::new()));
+            let (last, trail) = self.trails.entry(s.vehicle).or_insert((0, VecDeque::new()));
             if trail.is_empty() || ns >= *last + self.trail_step_ns {
                 *last = ns;
                 trail.push_back([s.x, s.y]);

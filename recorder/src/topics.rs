@@ -818,7 +818,10 @@ mod tests {
         s.encode(&mut buf);
         let back = StateMsg::decode(&buf, &Layout::native(&proto::STATE)).unwrap();
         assert!(back.y.is_nan());
-        assert_eq!((back.x, back.w, back.tau_cmd, back.alive), (s.x, s.w, s.tau_cmd, false));
+        assert_eq!(
+            (back.x, back.w, back.tau_cmd, back.alive),
+            (s.x, s.w, s.tau_cmd, false)
+        );
         assert!(back.deadline_missed);
 
         let k = Kinematics {
@@ -839,7 +842,10 @@ mod tests {
         };
         buf.clear();
         l.encode(&mut buf);
-        assert_eq!(LinkMsg::decode(&buf, &Layout::native(&proto::LINK)).unwrap(), l);
+        assert_eq!(
+            LinkMsg::decode(&buf, &Layout::native(&proto::LINK)).unwrap(),
+            l
+        );
     }
 
     #[test]

@@ -546,13 +546,7 @@ fn scene_and_frames() {
         .collect();
     assert_eq!(
         ids,
-        [
-            "vehicle_L",
-            "vehicle_1",
-            "trail_1",
-            "vehicle_2",
-            "trail_2",
-        ]
+        ["vehicle_L", "vehicle_1", "trail_1", "vehicle_2", "trail_2",]
     );
     let ent = |id: &str| {
         last["entities"]
@@ -577,7 +571,13 @@ fn scene_and_frames() {
     // The reference path has its own topic, written at t = 0 (and every simulated second).
     assert_eq!(paths.len(), 1);
     assert_eq!(paths[0]["entities"][0]["id"], "reference_path");
-    assert!(paths[0]["entities"][0]["lines"][0]["points"].as_array().unwrap().len() > 2);
+    assert!(
+        paths[0]["entities"][0]["lines"][0]["points"]
+            .as_array()
+            .unwrap()
+            .len()
+            > 2
+    );
     assert_eq!(
         last["entities"][0]["timestamp"],
         serde_json::json!({"sec": 0, "nsec": 40_000_000})
