@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use plant::Scenario;
-use plant::bus::{LEADER, VehicleId, vehicle_name};
+use plant::bus::{LEADER, vehicle_name};
 
 use crate::bundled;
 use crate::cmd::{ExitWith, InputError};
@@ -129,6 +129,8 @@ pub struct Finished {
     pub peak_rss_kib: Vec<(String, u64)>,
     /// Agents that died during the run (the run went on without them).
     pub casualties: Vec<String>,
+    /// The plant's wall-clock pace, when it finished its loop.
+    pub timing: Option<plant::process::Timing>,
 }
 
 struct Proc {
@@ -224,35 +226,54 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
     result
 }
 
-fn spawn(
-    exe: &Path,
-    role: &str,
-    extra: &[String],
-    prefix: &str,
-    scenario_file: &Path,
-    run_dir: &Path,
-    label: &str,
-) -> Result<Proc> {
-    let stderr = run_dir.join(format!("{}.stderr", label.replace(' ', "-")));
-    let err_file = fs::File::create(&stderr)?;
-    let mut cmd = Command::new(exe);
-    cmd.arg(role)
-        .args(extra)
-        .arg("--prefix")
-        .arg(prefix)
-        .arg("--scenario")
-        .arg(scenario_file)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(err_file);
-    let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
-    Ok(Proc {
-        name: label.into(),
-        child,
-        stderr,
-        status: None,
-        max_rss_kib: 0,
-    })
+/// The processes of a run, started alike.
+struct Spawner<'a> {
+    exe: PathBuf,
+    prefix: &'a str,
+    scenario_file: &'a Path,
+    run_dir: &'a Path,
+    /// Environment given to every process.
+    env: Vec<(&'static str, String)>,
+}
+
+impl Spawner<'_> {
+    fn spawn(&self, role: &str, extra: &[String], label: &str) -> Result<Proc> {
+        let stderr = self
+            .run_dir
+            .join(format!("{}.stderr", label.replace(' ', "-")));
+        let err_file = fs::File::create(&stderr)?;
+        let mut cmd = Command::new(&self.exe);
+        cmd.envs(self.env.iter().map(|(k, v)| (k, v)))
+            .arg(role)
+            .args(extra)
+            .arg("--prefix")
+            .arg(self.prefix)
+            .arg("--scenario")
+            .arg(self.scenario_file)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err_file);
+        let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
+        Ok(Proc {
+            name: label.into(),
+            child,
+            stderr,
+            status: None,
+            max_rss_kib: 0,
+        })
+    }
+}
+
+/// The environment of a run's processes. At wall-clock pace every process blocks at once when
+/// it waits: a tick lasts a control period (1 ms), so the tens of microseconds a blocked process
+/// takes to wake cost nothing, while spinning would burn a core per five agents for nothing
+/// (`plant::bus::spin_budget`). A `FLEET_SPIN_US` set by the user wins.
+fn child_env(opts: &LaunchOptions) -> Vec<(&'static str, String)> {
+    let mut env = Vec::new();
+    if opts.realtime && std::env::var_os(plant::bus::SPIN_ENV).is_none() {
+        env.push((plant::bus::SPIN_ENV, "0".to_string()));
+    }
+    env
 }
 
 fn supervise(
@@ -263,59 +284,36 @@ fn supervise(
     run_dir: &Path,
     scenario_file: &Path,
 ) -> Result<Finished> {
-    let exe = std::env::current_exe().context("locating the fleet binary")?;
+    let spawner = Spawner {
+        exe: std::env::current_exe().context("locating the fleet binary")?,
+        prefix,
+        scenario_file,
+        run_dir,
+        env: child_env(opts),
+    };
     let start = Instant::now();
     let mut procs = Vec::new();
     let out_s = out.to_string_lossy().to_string();
-    procs.push(spawn(
-        &exe,
-        "recorder",
-        &["--out".into(), out_s],
-        prefix,
-        scenario_file,
-        run_dir,
-        "recorder",
-    )?);
-    procs.push(spawn(
-        &exe,
-        "channel",
-        &[],
-        prefix,
-        scenario_file,
-        run_dir,
-        "channel",
-    )?);
-    let ids: Vec<VehicleId> = s.vehicle_ids();
-    for &id in &ids {
+    procs.push(spawner.spawn("recorder", &["--out".into(), out_s], "recorder")?);
+    procs.push(spawner.spawn("channel", &[], "channel")?);
+    for id in s.vehicle_ids() {
         let name = vehicle_name(id);
         let label = if id == LEADER {
             "agent L".to_string()
         } else {
             format!("agent {name}")
         };
-        procs.push(spawn(
-            &exe,
-            "agent",
-            &["--vehicle".into(), name],
-            prefix,
-            scenario_file,
-            run_dir,
-            &label,
-        )?);
+        procs.push(spawner.spawn("agent", &["--vehicle".into(), name], &label)?);
     }
-    let mut plant_extra = Vec::new();
+    let timing_file = run_dir.join("plant-timing.json");
+    let mut plant_extra = vec![
+        "--timing".to_string(),
+        timing_file.to_string_lossy().to_string(),
+    ];
     if opts.realtime {
         plant_extra.push("--realtime".to_string());
     }
-    procs.push(spawn(
-        &exe,
-        "plant",
-        &plant_extra,
-        prefix,
-        scenario_file,
-        run_dir,
-        "plant",
-    )?);
+    procs.push(spawner.spawn("plant", &plant_extra, "plant")?);
 
     let mut failure: Option<String> = None;
     let mut signal: Option<i32> = None;
@@ -483,6 +481,9 @@ fn supervise(
         .iter()
         .map(|p| (p.name.clone(), p.max_rss_kib))
         .collect();
+    let timing = fs::read(&timing_file)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
     Ok(Finished {
         log: out.to_path_buf(),
         wall,
@@ -490,6 +491,7 @@ fn supervise(
         signal,
         peak_rss_kib,
         casualties,
+        timing,
     })
 }
 

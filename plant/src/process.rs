@@ -52,7 +52,42 @@ pub struct Outcome {
     pub ticks: u64,
     /// Commands that missed their deadline.
     pub missed: u64,
+    /// How fast the ticks went by on the wall clock.
+    pub timing: Timing,
 }
+
+/// The plant's wall-clock pace: the fleet's speed as the clock of the run saw it, without the
+/// start-up, the connection of the processes and the recorder's finish. Never written into the
+/// log (the log is a pure function of the scenario and the seed); `fleet bench` reads it.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct Timing {
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Wall time from the start of tick 0 to the end of the last tick, s.
+    pub wall_s: f64,
+    /// Ticks per window of `window_rates`.
+    pub window_ticks: u64,
+    /// Ticks per second of each whole window of `window_ticks` consecutive ticks, in order.
+    pub window_rates: Vec<f64>,
+}
+
+impl Timing {
+    /// Mean ticks per second over the whole loop.
+    pub fn rate(&self) -> f64 {
+        self.ticks as f64 / self.wall_s.max(1e-9)
+    }
+
+    /// The `q`-quantile (0…1) of the window rates, if there is a window.
+    pub fn window_quantile(&self, q: f64) -> Option<f64> {
+        let mut w = self.window_rates.clone();
+        w.sort_by(f64::total_cmp);
+        let i = ((w.len().checked_sub(1)?) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+        w.get(i).copied()
+    }
+}
+
+/// Ticks per window of [`Timing::window_rates`].
+pub const TIMING_WINDOW: u64 = 1000;
 
 /// How often (ticks) an agent that fell silent alive is looked up again in the bus's liveness.
 const RECHECK_SILENT: u64 = 64;
@@ -149,6 +184,8 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
 
     let mut missed = 0u64;
     let wall0 = Instant::now();
+    let mut window_rates = Vec::with_capacity((ticks / TIMING_WINDOW) as usize);
+    let mut window0 = wall0;
     let mut got = vec![false; slots];
     // Agents that missed a deadline and have not answered since; those whose process died.
     let mut silent = vec![false; slots];
@@ -168,6 +205,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     // The channel's process is gone: ticks close on the agents' outputs alone.
     let mut channel_dead = false;
     for k in 0..ticks {
+        if k > 0 && k.is_multiple_of(TIMING_WINDOW) {
+            let now = Instant::now();
+            window_rates.push(TIMING_WINDOW as f64 / (now - window0).as_secs_f64().max(1e-9));
+            window0 = now;
+        }
         crash.check(k);
         let t = sim.t();
         if opts.realtime {
@@ -405,6 +447,12 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             }
         }
     }
+    let timing = Timing {
+        ticks,
+        wall_s: wall0.elapsed().as_secs_f64(),
+        window_ticks: TIMING_WINDOW,
+        window_rates,
+    };
     emit(
         Event::new(
             ticks,
@@ -417,5 +465,9 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         &mut seq,
     )?;
     bus.linger_for_recorder(&ports, Duration::from_secs(30));
-    Ok(Outcome { ticks, missed })
+    Ok(Outcome {
+        ticks,
+        missed,
+        timing,
+    })
 }

@@ -326,6 +326,14 @@ impl Collector {
         while n < limit && !self.done() && self.ready(self.next, channel_gone) {
             self.write_bucket(self.next, w, true)?;
             n += 1;
+            // IMPORTANT: give way after every tick written. The recorder is the one process of
+            // the run that has work for long stretches (a backlog of ticks); the others spin,
+            // yielding, for their next sample. A yielding spinner is not woken when its sample
+            // comes, so if the recorder kept its CPU for a scheduler slice (milliseconds), every
+            // process queued behind it on that CPU would stall the lock-step for as long. Giving
+            // way lets them run within one tick's writing (~18 µs); it raised the 4-follower
+            // fleet from ~17 k to ~23 k ticks/s and made it steady (BENCHMARKS.md).
+            std::thread::yield_now();
         }
         Ok(n)
     }

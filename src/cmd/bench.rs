@@ -3,7 +3,10 @@
 //! 1. **iceoryx2**: the real multi-process fleet with the recorder on, as `fleet run` starts it.
 //!    The rate is the difference quotient of two runs (D and 2D simulated seconds), so process
 //!    start-up, connection and the report do not count; each process's peak resident memory is
-//!    given for both runs, which shows it does not grow with the run's length.
+//!    given for both runs, which shows it does not grow with the run's length. Beside it, the
+//!    plant's own clock of the longer run (`plant::process::Timing`): its mean tick rate, and
+//!    the 10th percentile of its 1000-tick windows, i.e. the pace the fleet sustains 90 % of the
+//!    time.
 //! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
 //!    the price of the numerics alone.
 //! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets — the plant and
@@ -83,6 +86,8 @@ struct Row {
     n: usize,
     links: usize,
     ipc: f64,
+    /// The long run's plant loop: mean rate and 10th-percentile window rate.
+    sustained: Option<(f64, f64)>,
     inproc: f64,
     inproc_log: f64,
     sockets: Option<f64>,
@@ -107,6 +112,10 @@ pub fn execute(a: Args) -> Result<i32> {
         launch::outcome(&f2)?;
         let dt = (f2.wall.as_secs_f64() - f1.wall.as_secs_f64()).max(1e-9);
         let ipc = (long.ticks() - short.ticks()) as f64 / dt;
+        let sustained = f2
+            .timing
+            .as_ref()
+            .and_then(|t| Some((t.rate(), t.window_quantile(0.1)?)));
 
         let t0 = Instant::now();
         fleet::inprocess::simulate(&short, |_| {})?;
@@ -122,6 +131,7 @@ pub fn execute(a: Args) -> Result<i32> {
             n,
             links: short.links().len(),
             ipc,
+            sustained,
             inproc,
             inproc_log,
             sockets,
@@ -129,8 +139,10 @@ pub fn execute(a: Args) -> Result<i32> {
             rss_long: f2.peak_rss_kib,
         };
         eprintln!(
-            "{n:>2} followers: iceoryx2 {:>7.0} ticks/s, in-process {:>8.0}, sockets {}",
+            "{n:>2} followers: iceoryx2 {:>7.0} ticks/s (plant loop {}), in-process {:>8.0}, sockets {}",
             row.ipc,
+            row.sustained
+                .map_or("—".into(), |(m, p)| format!("mean {m:.0}, p10 {p:.0}")),
             row.inproc,
             row.sockets.map_or("—".into(), |s| format!("{s:.0}"))
         );
@@ -179,11 +191,16 @@ fn table(rows: &[Row], a: &Args) -> String {
         2.0 * a.duration,
         a.record_every
     );
-    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | in-process [ticks/s] | in-process + log [ticks/s] | log writing [µs/tick] | Unix sockets, no recorder [ticks/s] |\n";
-    s += "|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | plant loop, mean [ticks/s] | plant loop, 10th-percentile 1000-tick window [ticks/s] | in-process [ticks/s] | in-process + log [ticks/s] | log writing [µs/tick] | Unix sockets, no recorder [ticks/s] |\n";
+    s += "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
+        let (mean, p10) = r
+            .sustained
+            .map_or(("—".to_string(), "—".to_string()), |(m, p)| {
+                (format!("{m:.0}"), format!("{p:.0}"))
+            });
         s += &format!(
-            "| {} | {} | {:.0} | {:.1} | {:.0} | {:.0} | {:.1} | {} |\n",
+            "| {} | {} | {:.0} | {:.1} | {mean} | {p10} | {:.0} | {:.0} | {:.1} | {} |\n",
             r.n,
             r.links,
             r.ipc,

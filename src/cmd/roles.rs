@@ -25,6 +25,9 @@ pub struct PlantArgs {
     /// Pace ticks at wall-clock speed.
     #[arg(long)]
     realtime: bool,
+    /// Write the plant's wall-clock pace (JSON, `plant::process::Timing`) here at the end.
+    #[arg(long)]
+    timing: Option<PathBuf>,
 }
 
 /// Flags of the recorder.
@@ -54,13 +57,17 @@ fn read(path: &Path) -> Result<Scenario> {
 
 pub fn plant(a: PlantArgs) -> Result<i32> {
     let s = read(&a.common.scenario)?;
-    plant::process::run(
+    let outcome = plant::process::run(
         &a.common.prefix,
         &s,
         &plant::process::Options {
             realtime: a.realtime,
         },
     )?;
+    if let Some(path) = &a.timing {
+        std::fs::write(path, serde_json::to_vec(&outcome.timing)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(0)
 }
 

@@ -38,7 +38,8 @@ pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{
-    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, publisher, send_slice, spin_budget, wait_ready,
+    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, SPIN_ENV, publisher, send_slice, spin_budget,
+    wait_ready,
 };
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};

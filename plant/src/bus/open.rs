@@ -406,17 +406,31 @@ where
     Ok(())
 }
 
+/// The environment variable that overrides [`spin_budget`], in microseconds (0: never spin).
+pub const SPIN_ENV: &str = "FLEET_SPIN_US";
+
 /// How long a process spins (yielding the CPU at each turn) for the next sample before it blocks
-/// on its listener. Blocking alone costs a wake-up per hop, and on a virtual machine waking an
-/// idle vCPU costs tens of microseconds; a short yielding spin hides that, and since it is
-/// bounded, an idle fleet still sleeps. `FLEET_SPIN_US` overrides it (0 disables spinning).
+/// on its listener: 200 µs unless [`SPIN_ENV`] says otherwise.
+///
+/// Blocking alone costs a wake-up per hop, and on this virtual machine waking a blocked process
+/// costs tens of microseconds (an idle vCPU must be woken through the hypervisor): with every
+/// process blocking at once, a leader and 4 followers run at about 9 000 ticks/s. The spin
+/// must outlast a whole tick of the lock-step, since an agent waits from its answer to the next
+/// tick: a spin shorter than the tick ends in a block, the block lengthens the tick, and the
+/// fleet locks into its slow pace. 50 µs was about one tick and left the 4-follower fleet
+/// alternating between ~16 k and ~33 k ticks/s; 200 µs is about four ticks (BENCHMARKS.md).
+///
+/// This is not busy spinning: each turn yields the CPU to whatever else is runnable, and the
+/// spin is bounded, so an idle or stalled fleet sleeps on its listeners after 200 µs. At
+/// wall-clock pace (`fleet run --realtime`) the launcher turns spinning off, since a tick then
+/// lasts a control period and waking costs nothing worth saving.
 pub fn spin_budget() -> Duration {
     static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
     *SPIN.get_or_init(|| {
-        let us = std::env::var("FLEET_SPIN_US")
+        let us = std::env::var(SPIN_ENV)
             .ok()
             .and_then(|v| v.parse().ok())
-            .unwrap_or(50u64);
+            .unwrap_or(200u64);
         Duration::from_micros(us)
     })
 }
