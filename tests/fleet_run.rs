@@ -343,3 +343,74 @@ fn a_killed_agent_is_logged_and_the_run_finishes() {
         last.alive
     );
 }
+
+/// CPU time (user + system) a process has used so far, in clock ticks of `/proc`.
+fn cpu_ticks(pid: u32) -> u64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the command name, which is in parentheses: state is field 3, utime 14.
+    let rest: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or_default()
+        .split_whitespace()
+        .collect();
+    let field = |n: usize| rest.get(n - 3).and_then(|v| v.parse::<u64>().ok());
+    field(14).unwrap_or(0) + field(15).unwrap_or(0)
+}
+
+#[test]
+fn a_stalled_fleet_sleeps_instead_of_spinning() {
+    use crate::util::{run_pids, wait_for_role};
+    use std::os::unix::process::CommandExt;
+    let dir = TempDir::new("stall");
+    // As fast as it goes (processes spin briefly between ticks), long enough not to end here.
+    let mut child = Command::new(bin())
+        .args(["run", "--duration", "600", "--out", "stall.mcap"])
+        .current_dir(&dir.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let plant = wait_for_role(pid, &["plant"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let signal = |sig: &str, target: String| {
+        assert!(
+            Command::new("kill")
+                .args([sig, "--", &target])
+                .status()
+                .unwrap()
+                .success()
+        );
+    };
+    // The clock stops: every other process waits for a tick that does not come.
+    signal("-STOP", plant.to_string());
+    std::thread::sleep(Duration::from_millis(500));
+    let others: Vec<u32> = run_pids(pid).into_iter().filter(|&p| p != plant).collect();
+    assert!(others.len() >= 5, "recorder, channel, 3 agents: {others:?}");
+    let before: u64 = others.iter().map(|&p| cpu_ticks(p)).sum();
+    let window = Duration::from_secs(2);
+    std::thread::sleep(window);
+    let used: u64 = others.iter().map(|&p| cpu_ticks(p)).sum::<u64>() - before;
+    signal("-CONT", plant.to_string());
+    signal("-INT", format!("-{pid}"));
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "still running after Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let hz = 100.0; // USER_HZ on Linux
+    let cpu_s = used as f64 / hz;
+    // Spinning, these processes would use both cores for the whole window (4 s of CPU);
+    // blocked on their listeners they wake only to check for signals and liveness.
+    assert!(
+        cpu_s <= 0.1 * window.as_secs_f64(),
+        "{} processes used {cpu_s:.2} s of CPU in {window:?} while the plant was stopped",
+        others.len()
+    );
+    assert!(shm_entries(&format!("fleet{pid}x")).is_empty());
+}
