@@ -130,6 +130,31 @@ fn ch4_fading_faults_accommodates_and_halves_the_baseline_error() {
         "vehicle 1: {with} m with the fault terms, {without} m without"
     );
 
+    // Each of the four faults of vehicle 1 at 8 s is reported with its own kind.
+    let r = report(&dir.0, &dir.path("ft.mcap"));
+    let mut kinds: Vec<(String, String)> = r["faults"]
+        .as_array()
+        .expect("faults")
+        .iter()
+        .map(|f| {
+            (
+                f["channel"].as_str().unwrap_or_default().to_string(),
+                f["kind"].as_str().unwrap_or_default().to_string(),
+            )
+        })
+        .collect();
+    kinds.sort();
+    let want: Vec<(String, String)> = [
+        ("drive", "additive"),
+        ("drive", "multiplicative"),
+        ("steering", "additive"),
+        ("steering", "multiplicative"),
+    ]
+    .iter()
+    .map(|(c, k)| (c.to_string(), k.to_string()))
+    .collect();
+    assert_eq!(kinds, want, "reported faults");
+
     for log in [&ft, &base] {
         leader_links_are_clean(log);
         let rows = &log.links["2_1"];

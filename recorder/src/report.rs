@@ -13,8 +13,8 @@
 //!   last sample.
 //! - **min_separation_m**: the smallest distance between the (x, y) of two simulated cars at
 //!   the same log time, over all pairs and the whole run (`null` with fewer than two cars).
-//! - **Faults** come from `fault_onset` events (their kind from the scenario's fault at that
-//!   vehicle, channel and time). **detected_at_s**: the first `detected` event about that vehicle
+//! - **Faults** come from `fault_onset` events (their kind as the plant names it in the event's
+//!   message, else from the scenario's fault at that vehicle, channel and time). **detected_at_s**: the first `detected` event about that vehicle
 //!   at or after the onset. **recovered_at_s**, from the agents' events too: `null` when the
 //!   vehicle was `excluded` at or after the onset; else the first `accommodated` event about it
 //!   at or after the onset (the agent compensates the fault and holds its slot again); and for a
@@ -577,21 +577,29 @@ impl Report {
                 let vehicle = e.vehicle.clone().unwrap_or_else(|| "?".into());
                 let channel = e.channel.clone().unwrap_or_else(|| "unknown".into());
                 let id = parse_vehicle(&vehicle);
-                let kind = s
-                    .faults
-                    .iter()
-                    .filter(|f| {
-                        Some(f.vehicle) == id
-                            && f.channel.name() == channel
-                            && (f.start_s - e.t).abs() <= tol
-                    })
-                    .min_by(|a, b| (a.start_s - e.t).abs().total_cmp(&(b.start_s - e.t).abs()))
-                    .map(|f| kind_name(f.kind).to_string())
+                // The plant names the kind first in the onset's message; the scenario is asked
+                // only for a log that does not. IMPORTANT: the message, not the schedule, tells
+                // two faults of one channel starting together apart (ch4-fading-faults has a
+                // multiplicative and an additive fault on each channel at 8 s).
+                let named = e
+                    .message
+                    .split_whitespace()
+                    .next()
+                    .filter(|w| ["additive", "multiplicative", "severe"].contains(w))
+                    .map(str::to_string);
+                let kind = named
                     .or_else(|| {
-                        let w = e.message.split_whitespace().next().unwrap_or("");
-                        ["additive", "multiplicative", "severe"]
-                            .contains(&w)
-                            .then(|| w.to_string())
+                        s.faults
+                            .iter()
+                            .filter(|f| {
+                                Some(f.vehicle) == id
+                                    && f.channel.name() == channel
+                                    && (f.start_s - e.t).abs() <= tol
+                            })
+                            .min_by(|a, b| {
+                                (a.start_s - e.t).abs().total_cmp(&(b.start_s - e.t).abs())
+                            })
+                            .map(|f| kind_name(f.kind).to_string())
                     })
                     .unwrap_or_else(|| "unknown".into());
                 let detected_at_s = log
