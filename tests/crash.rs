@@ -13,8 +13,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::util::{
-    TempDir, alive, bin, crash_scenario, describe, fleet, messages, python_validate, run_pids,
-    shm_entries, wait_for_role,
+    TempDir, alive, bin, crash_scenario, describe, fleet, messages, python_validate, report,
+    run_pids, shm_entries, wait_for_role,
 };
 
 /// A run of `scenario` writing `out` in `dir`, spawned.
@@ -130,6 +130,17 @@ fn a_scheduled_agent_crash_is_logged_the_rest_reassign_and_the_log_repeats() {
     let log = recorder::Log::load(&dir.path("a.mcap")).unwrap();
     let t = check_reassigned(&log, 12.0);
     assert!((t - 2.0).abs() < 1e-9, "dies on its tick, t = {t}");
+    // The report counts the dead car out of the formation from its death on.
+    let r = report(&dir.0, &dir.path("a.mcap"));
+    let v3 = r["vehicles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["id"] == "3")
+        .expect("vehicle 3 in the report");
+    assert_eq!(v3["excluded"], true, "{v3}");
+    let at = v3["excluded_at_s"].as_f64().unwrap();
+    assert!((2.0..2.1).contains(&at), "excluded at {at} s");
     assert!(
         all_messages(&log)
             .iter()

@@ -23,7 +23,9 @@
 //!   [`RECOVERY_HOLD_S`] (so the onset itself when the error never left the band; `null` when it
 //!   never settles back). **peak_error_m**: the largest error from the onset to the recovery (or
 //!   the end).
-//! - **Exclusion** comes from the first `excluded` event about the vehicle.
+//! - **Exclusion** comes from the first `excluded` event about the vehicle, or the plant's
+//!   `process_died` about it (a dead agent's car leaves the formation: it brakes to rest and its
+//!   neighbours treat it as excluded), whichever is first.
 //! - **dropped_messages** is the recorder's own count (metadata `recording`).
 //!
 //! An event is "about" a vehicle when its `vehicle` field names it or, if that is empty, when
@@ -554,7 +556,13 @@ impl Report {
             .cars()
             .into_iter()
             .map(|name| {
-                let excluded_at_s = log.events_about("excluded", &name).map(|e| e.t).next();
+                // Left the formation: excluded by the law, or its agent died (its car brakes to
+                // rest and every neighbour treats it as excluded, see `agents::runtime`).
+                let first = |kind| log.events_about(kind, &name).map(|e| e.t).next();
+                let excluded_at_s = match (first("excluded"), first("process_died")) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                };
                 VehicleReport {
                     role: if parse_vehicle(&name) == Some(LEADER) {
                         VehicleRole::Leader
