@@ -208,19 +208,27 @@ fn two_fleets_at_once_do_not_see_each_other() {
     assert!(shm_entries(&format!("fleet{pb}x")).is_empty());
 }
 
-#[test]
-fn ctrl_c_finishes_the_log_and_removes_shared_memory() {
+/// `fleet <args>` in `dir`, spawned in its own process group, as a shell starts a foreground
+/// job: a signal to the group (Ctrl-C) reaches every process of the run.
+fn spawn_job(dir: &TempDir, args: &[&str]) -> std::process::Child {
     use std::os::unix::process::CommandExt;
-    let dir = TempDir::new("ctrlc");
-    let mut child = Command::new(bin())
-        .args(["run", "--realtime", "--duration", "60", "--out", "int.mcap"])
+    Command::new(bin())
+        .args(args)
         .current_dir(&dir.0)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        // Its own process group, as a shell gives a foreground job: Ctrl-C reaches every process.
         .process_group(0)
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+#[test]
+fn ctrl_c_finishes_the_log_and_removes_shared_memory() {
+    let dir = TempDir::new("ctrlc");
+    let mut child = spawn_job(
+        &dir,
+        &["run", "--realtime", "--duration", "60", "--out", "int.mcap"],
+    );
     let pid = child.id();
     std::thread::sleep(Duration::from_secs(3));
     let status = Command::new("kill")
@@ -361,17 +369,9 @@ fn cpu_ticks(pid: u32) -> u64 {
 #[test]
 fn a_stalled_fleet_sleeps_instead_of_spinning() {
     use crate::util::{run_pids, wait_for_role};
-    use std::os::unix::process::CommandExt;
     let dir = TempDir::new("stall");
     // As fast as it goes (processes spin briefly between ticks), long enough not to end here.
-    let mut child = Command::new(bin())
-        .args(["run", "--duration", "600", "--out", "stall.mcap"])
-        .current_dir(&dir.0)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap();
+    let mut child = spawn_job(&dir, &["run", "--duration", "600", "--out", "stall.mcap"]);
     let pid = child.id();
     let plant = wait_for_role(pid, &["plant"]);
     std::thread::sleep(Duration::from_millis(1500));
