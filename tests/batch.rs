@@ -294,6 +294,16 @@ fn draws_resolve_deterministically_within_their_ranges() {
         );
     }
 
+    // `fleet check --seed N` prints what seed N draws, without running anything.
+    let out = fleet_ok(&dir.0, &["check", &p, "--seed", "2"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let f = &faults[1];
+    let want = format!(
+        "faults[0]: vehicle {}, drive, additive from {:.3} s (drawn by draws[0], seed 2): constant {:.4}",
+        f.vehicle, f.start_s, f.signal.constant
+    );
+    assert!(text.contains(&want), "{text}\nwanted: {want}");
+
     let text = std::fs::read_to_string(&path).unwrap();
     for (from, to, key) in [
         (

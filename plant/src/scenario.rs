@@ -384,6 +384,17 @@ pub enum FaultKind {
     Severe,
 }
 
+impl FaultKind {
+    /// Its name in scenarios, events and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Additive => "additive",
+            Self::Multiplicative => "multiplicative",
+            Self::Severe => "severe",
+        }
+    }
+}
+
 /// An actuator fault, applied by the plant to the torque the car's motor actually produces.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

@@ -22,7 +22,7 @@ use crate::bus::{
 use crate::integrate::{self, CarState};
 use crate::measure;
 use crate::model::VehicleParams;
-use crate::scenario::{Disturbance, Fault, FaultKind, Initial, LeaderKind, Noise, Path2, Scenario};
+use crate::scenario::{Disturbance, Fault, Initial, LeaderKind, Noise, Path2, Scenario};
 
 /// One simulated car.
 #[derive(Debug, Clone)]
@@ -282,7 +282,7 @@ impl Sim {
                 let size = f.signal.at(f.start_s, f.start_s);
                 let what = format!(
                     "{} fault on vehicle {vehicle} {}",
-                    kind_name(f.kind),
+                    f.kind.name(),
                     f.channel.name()
                 );
                 if here(f.start_s) {
@@ -388,14 +388,6 @@ fn advance(car: &mut Car, k: u64, clock: &Clock, gain: f64) -> Option<f64> {
         car.state = next;
     }
     None
-}
-
-fn kind_name(k: FaultKind) -> &'static str {
-    match k {
-        FaultKind::Additive => "additive",
-        FaultKind::Multiplicative => "multiplicative",
-        FaultKind::Severe => "severe",
-    }
 }
 
 fn from_initial(i: &Initial) -> CarState {

@@ -37,7 +37,7 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 use plant::bus::{LEADER, parse_vehicle, vehicle_name};
-use plant::scenario::{FaultKind, Scenario};
+use plant::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
@@ -539,14 +539,6 @@ pub struct Report {
     pub dropped_messages: u64,
 }
 
-fn kind_name(k: FaultKind) -> &'static str {
-    match k {
-        FaultKind::Additive => "additive",
-        FaultKind::Multiplicative => "multiplicative",
-        FaultKind::Severe => "severe",
-    }
-}
-
 impl Report {
     /// The report of a loaded log.
     pub fn from_log(log: &Log) -> Self {
@@ -607,7 +599,7 @@ impl Report {
                             .min_by(|a, b| {
                                 (a.start_s - e.t).abs().total_cmp(&(b.start_s - e.t).abs())
                             })
-                            .map(|f| kind_name(f.kind).to_string())
+                            .map(|f| f.kind.name().to_string())
                     })
                     .unwrap_or_else(|| "unknown".into());
                 let detected_at_s = log

@@ -1,4 +1,7 @@
-//! `fleet check SCENARIO`: validate without running (no process, no shared memory).
+//! `fleet check SCENARIO`: validate without running (no process, no shared memory), and say what
+//! the run would inject: every fault, with the values `[[draws]]` resolved for the seed.
+
+use plant::Scenario;
 
 use crate::launch;
 
@@ -7,10 +10,17 @@ use crate::launch;
 pub struct Args {
     /// A scenario file or a bundled scenario's name.
     pub scenario: String,
+    /// Resolve the scenario's `[[draws]]` with this seed instead of its own.
+    #[arg(long)]
+    pub seed: Option<u64>,
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    let (scenario, warnings) = launch::load(&a.scenario, &launch::Overrides::default())?;
+    let overrides = launch::Overrides {
+        seed: a.seed,
+        ..Default::default()
+    };
+    let (scenario, warnings) = launch::load(&a.scenario, &overrides)?;
     for w in &warnings {
         eprintln!("fleet: warning: {w}");
     }
@@ -23,5 +33,52 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         scenario.timing.control_period_s,
         scenario.control.law
     );
+    for line in fault_lines(&scenario) {
+        println!("  {line}");
+    }
     Ok(0)
+}
+
+/// One line per scheduled fault: what, where, when, its signal's non-zero terms, and which
+/// `[[draws]]` entry (if any) chose it for this seed.
+fn fault_lines(s: &Scenario) -> Vec<String> {
+    s.faults
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let g = &f.signal;
+            let terms: Vec<String> = [
+                ("constant", g.constant),
+                ("exp_amplitude", g.exp_amplitude),
+                ("exp_rate", g.exp_rate),
+                ("sin_amplitude", g.sin_amplitude),
+                ("sin_omega", g.sin_omega),
+                ("sin_phase", g.sin_phase),
+            ]
+            .iter()
+            .filter(|(_, x)| *x != 0.0)
+            .map(|(name, x)| format!("{name} {x:.4}"))
+            .collect();
+            let until = f.end_s.map_or(String::new(), |e| format!(" to {e} s"));
+            let drawn = s
+                .draws
+                .iter()
+                .position(|d| d.faults.contains(&i))
+                .map_or(String::new(), |d| {
+                    format!(" (drawn by draws[{d}], seed {})", s.seed)
+                });
+            format!(
+                "faults[{i}]: vehicle {}, {}, {} from {:.3} s{until}{drawn}: {}",
+                f.vehicle,
+                f.channel.name(),
+                f.kind.name(),
+                f.start_s,
+                if terms.is_empty() {
+                    "no signal terms".to_string()
+                } else {
+                    terms.join(", ")
+                }
+            )
+        })
+        .collect()
 }
