@@ -141,6 +141,8 @@ fn a_scheduled_agent_crash_is_logged_the_rest_reassign_and_the_log_repeats() {
     assert_eq!(v3["excluded"], true, "{v3}");
     let at = v3["excluded_at_s"].as_f64().unwrap();
     assert!((2.0..2.1).contains(&at), "excluded at {at} s");
+    // Outputs a dead agent never sent are not losses: the recorder stops waiting for them.
+    assert_eq!(r["dropped_messages"], 0, "{}", r["dropped_messages"]);
     assert!(
         all_messages(&log)
             .iter()

@@ -3,7 +3,8 @@
 //! It takes no part in the lock-step. It drains its subscribers (truth, agent outputs, links,
 //! events), sleeping [`IDLE_WAIT`] whenever a drain brought nothing new, and files each sample
 //! in its tick's bucket. A bucket is written when it is complete — the truth, one output per
-//! agent 0…N and the links — and the plant has moved past it (its truth of tick k+1 is in; by
+//! agent 0…N (but an agent the plant has called dead, `process_died`, from that tick on) and the
+//! links — and the plant has moved past it (its truth of tick k+1 is in; by
 //! then every process has sent everything it had for tick k, events included), in a fixed order:
 //! truth, agents by id, links, scene and frames when due, then the events of ticks ≤ k sorted by
 //! (tick, role, source, seq), then the re-assignments of ticks ≤ k sorted by (tick, solver).
@@ -89,6 +90,9 @@ pub struct Collector {
     newest_link: Option<u64>,
     /// Newest tick read from each agent.
     newest_agent: Vec<Option<u64>>,
+    /// Per agent: the tick from which its process is gone (the plant's `process_died`). Its
+    /// outputs are not waited for from then on, and their absence is no loss.
+    gone_from: Vec<Option<u64>>,
     events: BTreeMap<(u64, u32, u32, u32, u64), Event>,
     /// Re-assignments by (tick, solver, arrival), written with the events.
     assignments: BTreeMap<(u64, u32, u64), Assignment>,
@@ -108,6 +112,7 @@ impl Collector {
             newest_truth: None,
             newest_link: None,
             newest_agent: vec![None; n_agents],
+            gone_from: vec![None; n_agents],
             events: BTreeMap::new(),
             assignments: BTreeMap::new(),
             arrivals: 0,
@@ -183,6 +188,12 @@ impl Collector {
 
     /// An event; it is written with the first bucket of a tick ≥ its own, or at the end.
     pub fn add_event(&mut self, e: &Event) {
+        if e.role == Role::Plant as u32
+            && e.kind == EventKind::ProcessDied as u32
+            && let Some(g) = self.gone_from.get_mut(e.vehicle as usize)
+        {
+            *g = Some(g.map_or(e.tick, |t| t.min(e.tick)));
+        }
         self.arrivals += 1;
         self.events
             .insert((e.tick, e.role, e.source, e.seq, self.arrivals), *e);
@@ -219,7 +230,13 @@ impl Collector {
         // IMPORTANT: iceoryx2 hands out one publisher's queue before the next, so the agents
         // have room until the slowest of them is ahead; judging by the fastest would stop
         // reading while another agent's sample of the next tick still waits in its queue.
-        let slowest = self.newest_agent.iter().map(|n| n.unwrap_or(0)).min();
+        let slowest = self
+            .newest_agent
+            .iter()
+            .zip(&self.gone_from)
+            .filter(|(_, g)| g.is_none())
+            .map(|(n, _)| n.unwrap_or(0))
+            .min();
         (ok(self.newest_truth), ok(slowest), ok(self.newest_link))
     }
 
@@ -254,10 +271,18 @@ impl Collector {
             return false;
         };
         let truth = b.truth.is_some() || newest > k;
-        let agents = b.agents.iter().all(Option::is_some);
+        let agents = self.agents_in(b, k);
         let links = b.links.is_some() || self.newest_link.is_some_and(|n| n > k) || channel_gone;
         let moved_on = newest > k || k + 1 >= self.ticks;
         truth && agents && links && moved_on
+    }
+
+    /// Whether bucket `b` (of tick `k`) holds the output of every agent still alive at `k`.
+    fn agents_in(&self, b: &Bucket, k: u64) -> bool {
+        b.agents
+            .iter()
+            .zip(&self.gone_from)
+            .all(|(a, g)| a.is_some() || g.is_some_and(|g| g <= k))
     }
 
     fn write_bucket<W: std::io::Write + std::io::Seek>(
@@ -269,8 +294,7 @@ impl Collector {
         let b = self.buckets.remove(&k);
         self.next = k + 1;
         if let Some(b) = b {
-            let complete =
-                b.truth.is_some() && b.links.is_some() && b.agents.iter().all(Option::is_some);
+            let complete = b.truth.is_some() && b.links.is_some() && self.agents_in(&b, k);
             if !complete {
                 self.losses.incomplete_buckets += 1;
             }
@@ -713,6 +737,30 @@ mod tests {
         assert!(!c.ready(0, false));
         c.add_truth(FORCE_LAG_TICKS, 0.0, &truth(2));
         assert!(c.ready(0, false));
+    }
+
+    #[test]
+    fn an_agent_the_plant_calls_dead_is_not_waited_for_from_that_tick() {
+        let mut c = Collector::new(2, 1000, 0.01);
+        for k in 0..3 {
+            c.add_truth(k, 0.0, &truth(2));
+            c.add_agent(&agent(0, k));
+            c.add_links(k, 0.0, &[]);
+        }
+        c.add_agent(&agent(1, 0));
+        assert!(c.ready(0, false));
+        assert!(!c.ready(1, false), "agent 1 may still answer tick 1");
+        // The plant, after its deadline: agent 1 died before tick 1. Another role's word or
+        // another event kind would not do.
+        let died =
+            |role, kind| Event::new(1, 0.01, role, kind, Level::Error, "agent 1 died").vehicle(1);
+        c.add_event(&died(Role::Agent, EventKind::ProcessDied));
+        c.add_event(&died(Role::Plant, EventKind::Warning));
+        assert!(!c.ready(1, false));
+        c.add_event(&died(Role::Plant, EventKind::ProcessDied));
+        assert!(c.ready(1, false) && c.ready(0, false));
+        let b = c.buckets[&1].clone();
+        assert!(c.agents_in(&b, 1), "tick 1 counts as complete");
     }
 
     #[test]

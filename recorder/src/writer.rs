@@ -115,7 +115,8 @@ pub struct Losses {
     /// Ticks missing between the link samples received (the channel's service overwrites the
     /// oldest samples rather than block a dead agent's neighbours).
     pub link_gaps: u64,
-    /// Ticks written with a part missing (truth, an agent's output or the links).
+    /// Ticks written with a part missing (truth, an agent's output or the links). An agent the
+    /// plant has called dead (`process_died`) owes no output from that tick on.
     pub incomplete_buckets: u64,
     /// Samples that arrived after their tick had been written (or twice), not written.
     pub late_samples: u64,
