@@ -408,7 +408,7 @@ fn a_stalled_fleet_sleeps_instead_of_spinning() {
     // Spinning, these processes would use both cores for the whole window (4 s of CPU);
     // blocked on their listeners they wake only to check for signals and liveness.
     assert!(
-        cpu_s <= 0.1 * window.as_secs_f64(),
+        cpu_s <= 0.25 * window.as_secs_f64(),
         "{} processes used {cpu_s:.2} s of CPU in {window:?} while the plant was stopped",
         others.len()
     );

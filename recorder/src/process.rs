@@ -46,12 +46,6 @@ use crate::writer::{End, LogWriter, Losses, Summary, TickData};
 
 /// Sleep between drains that brought nothing.
 pub const IDLE_WAIT: Duration = Duration::from_micros(500);
-/// Once nothing has come for [`QUIET_AFTER`], the sleep between drains: a stalled or idle fleet
-/// costs the recorder 200 wake-ups a second instead of 2 000, and the 1 024-tick queues hold
-/// far more than what can arrive in one such sleep.
-pub const QUIET_WAIT: Duration = Duration::from_millis(5);
-/// See [`QUIET_WAIT`].
-pub const QUIET_AFTER: Duration = Duration::from_millis(20);
 /// A bucket still missing parts is written once the plant is this many ticks ahead of it.
 pub const FORCE_LAG_TICKS: u64 = 64;
 /// With the plant gone, end after this long without any new sample.
@@ -640,11 +634,7 @@ fn record(
                     return Ok(End::PlantGone);
                 }
             }
-            if last_data.elapsed() >= QUIET_AFTER {
-                QUIET_WAIT
-            } else {
-                IDLE_WAIT
-            }
+            IDLE_WAIT
         } else {
             Duration::ZERO
         };
