@@ -147,6 +147,12 @@ fn fake_fleet(prefix: &str, s: &Scenario, upto: u64) {
         );
         events.send_copy(e).unwrap();
     }
+    if upto < s.ticks() {
+        // Leaving early: give the recorder time to read what was sent first. iceoryx2 may drop
+        // what a departed publisher left unread, and this test is about noticing the departure,
+        // not about that race (without it, the test hung about once in 15 runs).
+        std::thread::sleep(Duration::from_millis(300));
+    }
     if upto == s.ticks() {
         // As the real plant does: its last word, then stay until the recorder has read it all.
         let end = Event::new(
