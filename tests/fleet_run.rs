@@ -405,6 +405,10 @@ fn a_stalled_fleet_sleeps_instead_of_spinning() {
     }
     let hz = 100.0; // USER_HZ on Linux
     let cpu_s = used as f64 / hz;
+    println!(
+        "stalled fleet: {} processes used {cpu_s:.2} s of CPU in {window:?}",
+        others.len()
+    );
     // Spinning, these processes would use both cores for the whole window (4 s of CPU);
     // blocked on their listeners they wake only to check for signals and liveness.
     assert!(

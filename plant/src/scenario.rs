@@ -362,7 +362,30 @@ pub struct Signal {
     pub absolute_time: bool,
 }
 
+/// The numeric fields of a [`Signal`] (and of its [`SignalRanges`]), in a fixed order.
+pub const SIGNAL_TERMS: [&str; 6] = [
+    "constant",
+    "exp_amplitude",
+    "exp_rate",
+    "sin_amplitude",
+    "sin_omega",
+    "sin_phase",
+];
+
 impl Signal {
+    /// (field name, value) of every numeric field, in the order of [`SIGNAL_TERMS`].
+    pub fn terms(&self) -> [(&'static str, f64); 6] {
+        let v = [
+            self.constant,
+            self.exp_amplitude,
+            self.exp_rate,
+            self.sin_amplitude,
+            self.sin_omega,
+            self.sin_phase,
+        ];
+        std::array::from_fn(|i| (SIGNAL_TERMS[i], v[i]))
+    }
+
     /// The value at time t for a fault starting at `onset`.
     pub fn at(&self, t: f64, onset: f64) -> f64 {
         let tau = if self.absolute_time { t } else { t - onset };
@@ -385,6 +408,9 @@ pub enum FaultKind {
 }
 
 impl FaultKind {
+    /// Every kind.
+    pub const ALL: [Self; 3] = [Self::Additive, Self::Multiplicative, Self::Severe];
+
     /// Its name in scenarios, events and reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -392,6 +418,11 @@ impl FaultKind {
             Self::Multiplicative => "multiplicative",
             Self::Severe => "severe",
         }
+    }
+
+    /// The kind called `name` (see [`Self::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
     }
 }
 
@@ -684,14 +715,15 @@ pub struct SignalRanges {
 impl SignalRanges {
     /// (field name, range) of every field, drawn or not, in a fixed order.
     pub fn fields(&self) -> [(&'static str, Option<[f64; 2]>); 6] {
-        [
-            ("constant", self.constant),
-            ("exp_amplitude", self.exp_amplitude),
-            ("exp_rate", self.exp_rate),
-            ("sin_amplitude", self.sin_amplitude),
-            ("sin_omega", self.sin_omega),
-            ("sin_phase", self.sin_phase),
-        ]
+        let r = [
+            self.constant,
+            self.exp_amplitude,
+            self.exp_rate,
+            self.sin_amplitude,
+            self.sin_omega,
+            self.sin_phase,
+        ];
+        std::array::from_fn(|i| (SIGNAL_TERMS[i], r[i]))
     }
 }
 
@@ -1149,16 +1181,9 @@ impl Scenario {
     /// The numbers no range check of [`Self::validate`] covers, with their dotted keys.
     fn unchecked_numbers(&self) -> Vec<(String, f64)> {
         fn signal(key: String, s: &Signal) -> impl Iterator<Item = (String, f64)> {
-            [
-                ("constant", s.constant),
-                ("exp_amplitude", s.exp_amplitude),
-                ("exp_rate", s.exp_rate),
-                ("sin_amplitude", s.sin_amplitude),
-                ("sin_omega", s.sin_omega),
-                ("sin_phase", s.sin_phase),
-            ]
-            .into_iter()
-            .map(move |(k, v)| (format!("{key}.{k}"), v))
+            s.terms()
+                .into_iter()
+                .map(move |(k, v)| (format!("{key}.{k}"), v))
         }
         let mut out: Vec<(String, f64)> = Vec::new();
         let put = |out: &mut Vec<(String, f64)>, key: &str, xs: &[f64]| {

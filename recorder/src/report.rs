@@ -14,7 +14,8 @@
 //! - **min_separation_m**: the smallest distance between the (x, y) of two simulated cars at
 //!   the same log time, over all pairs and the whole run (`null` with fewer than two cars).
 //! - **Faults** come from `fault_onset` events (their kind as the plant names it in the event's
-//!   message, else from the scenario's fault at that vehicle, channel and time). **detected_at_s**: the first `detected` event about that vehicle
+//!   message, else from the scenario's fault at that vehicle, channel and time).
+//!   **detected_at_s**: the first `detected` event about that vehicle
 //!   at or after the onset. **recovered_at_s**, from the agents' events too: `null` when the
 //!   vehicle was `excluded` at or after the onset; else the first `accommodated` event about it
 //!   at or after the onset (the agent compensates the fault and holds its slot again); and for a
@@ -37,7 +38,7 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
 use plant::bus::{LEADER, parse_vehicle, vehicle_name};
-use plant::scenario::Scenario;
+use plant::scenario::{FaultKind, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
@@ -585,8 +586,8 @@ impl Report {
                     .message
                     .split_whitespace()
                     .next()
-                    .filter(|w| ["additive", "multiplicative", "severe"].contains(w))
-                    .map(str::to_string);
+                    .and_then(FaultKind::from_name)
+                    .map(|k| k.name().to_string());
                 let kind = named
                     .or_else(|| {
                         s.faults

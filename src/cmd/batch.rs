@@ -402,16 +402,7 @@ fn drawn_cells(s: &Scenario) -> Vec<(String, Cell)> {
         if d.start_s.is_some() {
             out.push((format!("draw{i}_start_s"), Cell::Num(f.start_s)));
         }
-        let sig = &f.signal;
-        let values = [
-            sig.constant,
-            sig.exp_amplitude,
-            sig.exp_rate,
-            sig.sin_amplitude,
-            sig.sin_omega,
-            sig.sin_phase,
-        ];
-        for ((name, r), x) in d.signal.fields().into_iter().zip(values) {
+        for ((name, r), (_, x)) in d.signal.fields().into_iter().zip(f.signal.terms()) {
             if r.is_some() {
                 out.push((format!("draw{i}_signal_{name}"), Cell::Num(x)));
             }

@@ -46,19 +46,13 @@ fn fault_lines(s: &Scenario) -> Vec<String> {
         .iter()
         .enumerate()
         .map(|(i, f)| {
-            let g = &f.signal;
-            let terms: Vec<String> = [
-                ("constant", g.constant),
-                ("exp_amplitude", g.exp_amplitude),
-                ("exp_rate", g.exp_rate),
-                ("sin_amplitude", g.sin_amplitude),
-                ("sin_omega", g.sin_omega),
-                ("sin_phase", g.sin_phase),
-            ]
-            .iter()
-            .filter(|(_, x)| *x != 0.0)
-            .map(|(name, x)| format!("{name} {x:.4}"))
-            .collect();
+            let terms: Vec<String> = f
+                .signal
+                .terms()
+                .iter()
+                .filter(|(_, x)| *x != 0.0)
+                .map(|(name, x)| format!("{name} {x:.4}"))
+                .collect();
             let until = f.end_s.map_or(String::new(), |e| format!(" to {e} s"));
             let drawn = s
                 .draws

@@ -414,7 +414,7 @@ pub const SPIN_ENV: &str = "FLEET_SPIN_US";
 ///
 /// Blocking alone costs a wake-up per hop, and on this virtual machine waking a blocked process
 /// costs tens of microseconds (an idle vCPU must be woken through the hypervisor): with every
-/// process blocking at once, a leader and 4 followers run at about 9 000 ticks/s. The spin
+/// process blocking at once, a leader and 4 followers run at 6 000–9 000 ticks/s. The spin
 /// must outlast a whole tick of the lock-step, since an agent waits from its answer to the next
 /// tick: a spin shorter than the tick ends in a block, the block lengthens the tick, and the
 /// fleet locks into its slow pace. 50 µs was about one tick and left the 4-follower fleet
