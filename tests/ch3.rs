@@ -313,7 +313,7 @@ fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
         a.positions
             .iter()
             .zip(sigma)
-            .map(|(p, &j)| (p[0] - a.slots[j][0]).powi(2) + (p[1] - a.slots[j][1]).powi(2))
+            .map(|(p, &j)| (p.x - a.slots[j].x).powi(2) + (p.y - a.slots[j].y).powi(2))
             .sum()
     };
     for row in &log.assignments {

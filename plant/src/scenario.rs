@@ -578,6 +578,9 @@ pub struct Record {
     pub scene_hz: f64,
     /// Trail length in the scene, s.
     pub trail_s: f64,
+    /// Rate of `/plot`, the decimated copy of what a layout plots, Hz: Foxglove loads a plot of
+    /// a few thousand points per series at once, of 1 kHz topics only slowly.
+    pub plot_hz: f64,
 }
 
 impl Default for Record {
@@ -586,6 +589,7 @@ impl Default for Record {
             every_ticks: 1,
             scene_hz: 20.0,
             trail_s: 10.0,
+            plot_hz: 50.0,
         }
     }
 }
@@ -1165,6 +1169,7 @@ impl Scenario {
             return Err(bad("record.every_ticks", "must be ≥ 1".into()));
         }
         finite_pos("record.scene_hz", self.record.scene_hz)?;
+        finite_pos("record.plot_hz", self.record.plot_hz)?;
         // NaN passes every `<` and `>` above (and `f64::min` drops it), then poisons every state
         // it touches without a word; an infinity does the same a step later. So every number
         // the run computes with is finite (`control.gains` are the agents crate's to check).

@@ -30,6 +30,85 @@ use crate::foxglove::{self, Timestamp};
 use crate::topics::{self, EventMsg, schema_name};
 use crate::writer::{META_RUN, META_SCENARIO};
 
+/// Opcode of a chunk record.
+const OP_CHUNK: u8 = 0x06;
+
+/// The file up to its first incomplete top-level record, and that record if it is a chunk (with
+/// its offset): the chunk a killed recorder was writing (the `mcap` writer streams a chunk's
+/// compressed bytes to the file behind a placeholder header whose lengths are all ones, patched
+/// when the chunk is finished), or one that a cut file ends inside.
+fn split_unfinished(bytes: &[u8]) -> (&[u8], Option<(usize, &[u8])>) {
+    let mut at = mcap::MAGIC.len();
+    while at + 9 <= bytes.len() {
+        let op = bytes[at];
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().expect("8 bytes"));
+        let end = (at as u64 + 9).checked_add(len);
+        match end {
+            Some(end) if end <= bytes.len() as u64 => at = end as usize,
+            _ => {
+                let rest = (op == OP_CHUNK).then_some((at, &bytes[at..]));
+                return (&bytes[..at], rest);
+            }
+        }
+    }
+    (&bytes[..at], None)
+}
+
+/// What an unfinished chunk's stream holds (`chunk` starts at its opcode), decompressed as far
+/// as it goes, and its complete records in it as (opcode, body start, body end).
+type Unpacked = (Vec<u8>, Vec<(u8, usize, usize)>);
+
+fn unfinished_chunk_records(chunk: &[u8]) -> Unpacked {
+    // op, length, start and end time, uncompressed size and CRC, then the compression's name.
+    let name_at = 1 + 8 + 8 + 8 + 8 + 4;
+    let Some(name_len) = chunk
+        .get(name_at..name_at + 4)
+        .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+    else {
+        return Unpacked::default();
+    };
+    let data_at = name_at + 4 + name_len + 8;
+    let (Some(name), Some(data)) = (
+        chunk.get(name_at + 4..name_at + 4 + name_len),
+        chunk.get(data_at..),
+    ) else {
+        return Unpacked::default();
+    };
+    let plain: Vec<u8> = match name {
+        b"" => data.to_vec(),
+        b"zstd" => {
+            use std::io::Read;
+            let mut out = Vec::new();
+            if let Ok(mut d) = zstd::stream::read::Decoder::new(data) {
+                let mut buf = vec![0u8; 1 << 16];
+                // Until the stream ends or breaks off: what came before is good.
+                while let Ok(n) = d.read(&mut buf) {
+                    if n == 0 {
+                        break;
+                    }
+                    out.extend_from_slice(&buf[..n]);
+                }
+            }
+            out
+        }
+        _ => return Unpacked::default(),
+    };
+    let mut at = 0;
+    let mut ranges = Vec::new();
+    while at + 9 <= plain.len() {
+        let op = plain[at];
+        let len = u64::from_le_bytes(plain[at + 1..at + 9].try_into().expect("8 bytes"));
+        match (at as u64 + 9).checked_add(len) {
+            Some(end) if end <= plain.len() as u64 => {
+                ranges.push((op, at + 9, end as usize));
+                at = end as usize;
+            }
+            _ => break,
+        }
+    }
+    (plain, ranges)
+}
+
 /// Name of the metadata record a recovered file carries.
 pub const META_RECOVERY: &str = "recovery";
 
@@ -101,78 +180,112 @@ pub fn recover(
     let mut channels: BTreeMap<u16, (String, String)> = BTreeMap::new();
     let mut metadata: BTreeSet<String> = BTreeSet::new();
     let mut sequence: BTreeMap<u16, u32> = BTreeMap::new();
+    let mut stopped = None;
+    // One record of the input, kept; false once the data section has ended.
+    let mut keep = |rec: Record<'_>| -> Result<bool, Error> {
+        match rec {
+            Record::Schema { header, data } => {
+                w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)
+                    .map_err(Error::mcap(output))?;
+                schemas.insert(header.id, (header.name, header.encoding));
+            }
+            Record::Channel(c) => {
+                if c.schema_id != 0 && !schemas.contains_key(&c.schema_id) {
+                    return Ok(true);
+                }
+                w.add_channel_with_id(
+                    c.id,
+                    c.schema_id,
+                    &c.topic,
+                    &c.message_encoding,
+                    &c.metadata,
+                )
+                .map_err(Error::mcap(output))?;
+                channels.insert(c.id, (c.topic, c.message_encoding));
+            }
+            Record::Message { header, data } => {
+                if !channels.contains_key(&header.channel_id) {
+                    return Ok(true);
+                }
+                w.write_to_known_channel(&header, &data)
+                    .map_err(Error::mcap(output))?;
+                let s = sequence.entry(header.channel_id).or_default();
+                *s = (*s).max(header.sequence.wrapping_add(1));
+                found.messages += 1;
+                found.last_log_time = Some(
+                    found
+                        .last_log_time
+                        .map_or(header.log_time, |t| t.max(header.log_time)),
+                );
+            }
+            Record::Metadata(md) => {
+                metadata.insert(md.name.clone());
+                w.write_metadata(&md).map_err(Error::mcap(output))?;
+            }
+            Record::Attachment { header, data, .. } => {
+                w.attach(&Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data,
+                })
+                .map_err(Error::mcap(output))?;
+            }
+            // The end of the data section: what follows is the summary, rebuilt here.
+            Record::DataEnd(_) => {
+                found.truncated = false;
+                return Ok(false);
+            }
+            _ => {}
+        }
+        Ok(true)
+    };
     if bytes.starts_with(mcap::MAGIC) {
+        // The records before an unfinished one are read as any reader would, chunk CRCs
+        // checked; a chunk the writer had not finished is then read from its stream.
+        let (complete, unfinished) = split_unfinished(&bytes);
         let reader = ChunkFlattener::new_with_options(
-            &bytes,
+            complete,
             Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
         )
         .map_err(Error::mcap(input))?;
+        let mut going = true;
         for rec in reader {
-            let rec = match rec {
-                Ok(r) => r,
+            match rec {
+                Ok(r) => {
+                    going = keep(r)?;
+                    if !going {
+                        break;
+                    }
+                }
                 Err(e) => {
                     // The first damaged or missing byte: everything before it is kept.
-                    found.stopped = Some(e.to_string());
+                    stopped = Some(e.to_string());
+                    going = false;
                     break;
                 }
-            };
-            match rec {
-                Record::Schema { header, data } => {
-                    w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)
-                        .map_err(m)?;
-                    schemas.insert(header.id, (header.name, header.encoding));
-                }
-                Record::Channel(c) => {
-                    if c.schema_id != 0 && !schemas.contains_key(&c.schema_id) {
-                        continue;
+            }
+        }
+        if going && let Some((offset, chunk)) = unfinished {
+            let (plain, records) = unfinished_chunk_records(chunk);
+            stopped = Some(format!(
+                "the file ends inside the chunk at byte {offset}: {} records read from its stream",
+                records.len()
+            ));
+            for (op, a, b) in records {
+                match mcap::parse_record(op, &plain[a..b]) {
+                    Ok(r) => {
+                        if !keep(r)? {
+                            break;
+                        }
                     }
-                    w.add_channel_with_id(
-                        c.id,
-                        c.schema_id,
-                        &c.topic,
-                        &c.message_encoding,
-                        &c.metadata,
-                    )
-                    .map_err(m)?;
-                    channels.insert(c.id, (c.topic, c.message_encoding));
+                    Err(_) => break,
                 }
-                Record::Message { header, data } => {
-                    if !channels.contains_key(&header.channel_id) {
-                        continue;
-                    }
-                    w.write_to_known_channel(&header, &data).map_err(m)?;
-                    let s = sequence.entry(header.channel_id).or_default();
-                    *s = (*s).max(header.sequence.wrapping_add(1));
-                    found.messages += 1;
-                    found.last_log_time = Some(
-                        found
-                            .last_log_time
-                            .map_or(header.log_time, |t| t.max(header.log_time)),
-                    );
-                }
-                Record::Metadata(md) => {
-                    metadata.insert(md.name.clone());
-                    w.write_metadata(&md).map_err(m)?;
-                }
-                Record::Attachment { header, data, .. } => {
-                    w.attach(&Attachment {
-                        log_time: header.log_time,
-                        create_time: header.create_time,
-                        name: header.name,
-                        media_type: header.media_type,
-                        data,
-                    })
-                    .map_err(m)?;
-                }
-                // The end of the data section: what follows is the summary, rebuilt here.
-                Record::DataEnd(_) => {
-                    found.truncated = false;
-                    break;
-                }
-                _ => {}
             }
         }
     }
+    found.stopped = stopped;
     if !metadata.contains(META_SCENARIO)
         && let Some(s) = scenario
     {

@@ -109,7 +109,24 @@ pub struct SceneBuilder {
     trail_step_ns: u64,
     trails: BTreeMap<VehicleId, (u64, VecDeque<[f64; 2]>)>,
     health: BTreeMap<VehicleId, (f64, bool)>,
+    /// Each vehicle's last known (x, y), for marks.
+    last: BTreeMap<VehicleId, [f64; 2]>,
     path: Vec<Point3>,
+    marks: Vec<SceneEntity>,
+}
+
+/// Where a fault began.
+pub const FAULT_MARK: Color = Color::rgb(1.00, 0.85, 0.10);
+/// Where a car was excluded (or its process died).
+pub const EXCLUDED_MARK: Color = Color::rgb(0.85, 0.20, 0.85);
+
+/// What a mark on the ground says happened there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// An actuator fault began.
+    Fault,
+    /// The car was excluded from the formation, or its agent died.
+    Excluded,
 }
 
 impl SceneBuilder {
@@ -131,7 +148,9 @@ impl SceneBuilder {
             trail_step_ns: (step * 1e9).round() as u64,
             trails: BTreeMap::new(),
             health: BTreeMap::new(),
+            last: BTreeMap::new(),
             path,
+            marks: Vec::new(),
         }
     }
 
@@ -159,6 +178,7 @@ impl SceneBuilder {
             && let Some(l) = agents.iter().find(|a| a.vehicle == LEADER)
         {
             let [x, y, h] = l.reference;
+            self.last.insert(LEADER, [x, y]);
             let name = vehicle_name(LEADER);
             entities.push(car_entity(ts, &name, x, y, h, VIRTUAL, "L (virtual)"));
             transforms.push(frame(ts, &name, x, y, h));
@@ -168,6 +188,7 @@ impl SceneBuilder {
             let (health, agent_on) = self.health.get(&s.vehicle).copied().unwrap_or((1.0, true));
             let motors = s.flags & truth_flags::MOTORS_ON != 0 && agent_on;
             let color = health_color(health, motors);
+            self.last.insert(s.vehicle, [s.x, s.y]);
             entities.push(car_entity(ts, &name, s.x, s.y, s.phi, color, &name));
             transforms.push(frame(ts, &name, s.x, s.y, s.phi));
             let (last, trail) = self.trails.entry(s.vehicle).or_insert((0, VecDeque::new()));
@@ -201,6 +222,53 @@ impl SceneBuilder {
 }
 
 impl SceneBuilder {
+    /// Add a mark where `vehicle` was last seen and return every mark so far as the scene of
+    /// `/scene/marks` at log time `ns` (Foxglove shows only a topic's latest update after a
+    /// seek, so each update carries them all). None before the vehicle was ever seen.
+    pub fn mark(
+        &mut self,
+        ns: u64,
+        vehicle: VehicleId,
+        kind: Mark,
+        label: &str,
+    ) -> Option<SceneUpdate> {
+        let [x, y] = *self.last.get(&vehicle)?;
+        let ts = Timestamp::from_nanos(ns);
+        let color = match kind {
+            Mark::Fault => FAULT_MARK,
+            Mark::Excluded => EXCLUDED_MARK,
+        };
+        let mut e = SceneEntity::new(ts, WORLD_FRAME, &format!("mark_{}", self.marks.len()));
+        e.cubes.push(CubePrimitive {
+            pose: Pose {
+                position: point(x, y, 0.004),
+                orientation: Quaternion::IDENTITY,
+            },
+            size: Vector3 {
+                x: 0.12,
+                y: 0.12,
+                z: 0.008,
+            },
+            color,
+        });
+        e.texts.push(TextPrimitive {
+            pose: Pose {
+                position: point(x, y, 0.05),
+                orientation: Quaternion::IDENTITY,
+            },
+            billboard: true,
+            font_size: 12.0,
+            scale_invariant: true,
+            color,
+            text: label.into(),
+        });
+        self.marks.push(e);
+        Some(SceneUpdate {
+            deletions: Vec::new(),
+            entities: self.marks.clone(),
+        })
+    }
+
     /// The leader's reference path as a scene of its own (`/scene/path`) at log time `ns`.
     pub fn path_update(&self, ns: u64) -> SceneUpdate {
         let mut e = SceneEntity::new(Timestamp::from_nanos(ns), WORLD_FRAME, "reference_path");

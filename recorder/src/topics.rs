@@ -15,6 +15,8 @@
 //! | `/formation/assignment` | [`AssignmentMsg`] | JSON `fleet.Assignment` | every re-assignment a car solved (eq. 3.50), one per solver |
 //! | `/scene` | [`crate::foxglove::SceneUpdate`] | JSON `foxglove.SceneUpdate` | `record.scene_hz` |
 //! | `/scene/path` | [`crate::foxglove::SceneUpdate`] | JSON `foxglove.SceneUpdate` | every simulated second |
+//! | `/scene/marks` | [`crate::foxglove::SceneUpdate`] | JSON `foxglove.SceneUpdate` | at each fault onset and exclusion, every mark so far |
+//! | `/plot` | [`PlotMsg`] | JSON `fleet.Plot` | `record.plot_hz`: the per-tick topics' plotted fields, decimated |
 //! | `/tf` | [`crate::foxglove::FrameTransforms`] | JSON `foxglove.FrameTransforms` | `record.scene_hz` |
 //!
 //! The per-tick topics are protobuf ([`crate::proto`] says why); their field tables are there.
@@ -38,6 +40,10 @@ pub const EVENTS: &str = "/events";
 pub const EVENTS_STRUCTURED: &str = "/events/structured";
 /// Formation re-assignments (eq. 3.49–3.50).
 pub const ASSIGNMENT: &str = "/formation/assignment";
+/// Foxglove scene: a mark where each fault began and each car was excluded.
+pub const SCENE_MARKS: &str = "/scene/marks";
+/// What a layout plots, every car and link in one message, at `record.plot_hz`.
+pub const PLOT: &str = "/plot";
 
 /// `/plant/vehicles/<name>/state`.
 pub fn state(name: &str) -> String {
@@ -84,6 +90,8 @@ pub enum Topic<'a> {
     Scene,
     /// `/tf`.
     Tf,
+    /// `/plot`.
+    Plot,
     /// Anything else.
     Other,
 }
@@ -114,7 +122,8 @@ impl<'a> Topic<'a> {
             EVENTS => Self::Events,
             EVENTS_STRUCTURED => Self::EventsStructured,
             ASSIGNMENT => Self::Assignment,
-            SCENE | SCENE_PATH => Self::Scene,
+            SCENE | SCENE_PATH | SCENE_MARKS => Self::Scene,
+            PLOT => Self::Plot,
             TF => Self::Tf,
             _ => Self::Other,
         }
@@ -568,17 +577,39 @@ pub struct EventMsg {
     pub kind: String,
     /// Sender's role: `plant`, `agent`, `channel`, `launcher`, `recorder`.
     pub role: String,
-    /// Sending agent's vehicle name, if an agent sent it.
+    /// Sending agent's vehicle name, if an agent sent it. Absent, not `null`, when there is none:
+    /// Foxglove refuses a JSON schema with a type union such as `["string", "null"]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
     /// The vehicle it concerns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<String>,
     /// The actuator input it concerns: `drive` or `steering`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub channel: Option<String>,
     /// A value that goes with it.
     #[serde(deserialize_with = "nan::de")]
     pub value: f64,
     /// The text.
     pub message: String,
+}
+
+/// A point or offset in the plane, m. An object, not a pair: Foxglove refuses arrays of arrays in
+/// a JSON schema, and `positions[0].x` is a path it can plot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Point2 {
+    /// x, m.
+    #[serde(deserialize_with = "nan::de")]
+    pub x: f64,
+    /// y, m.
+    #[serde(deserialize_with = "nan::de")]
+    pub y: f64,
+}
+
+impl From<&[f64; 2]> for Point2 {
+    fn from(&[x, y]: &[f64; 2]) -> Self {
+        Self { x, y }
+    }
 }
 
 /// One re-assignment as one car solved it (`/formation/assignment`): the healthy cars, where
@@ -596,11 +627,11 @@ pub struct AssignmentMsg {
     /// The healthy cars, by id.
     pub vehicles: Vec<String>,
     /// p_i, their (x, y), m, world frame.
-    pub positions: Vec<[f64; 2]>,
+    pub positions: Vec<Point2>,
     /// S*, the pattern's slot offsets (x ahead, y left of the virtual vehicle), m.
-    pub offsets: Vec<[f64; 2]>,
+    pub offsets: Vec<Point2>,
     /// p_j^v, the slots (x, y), m, world frame.
-    pub slots: Vec<[f64; 2]>,
+    pub slots: Vec<Point2>,
     /// The slot index each listed car takes.
     pub assigned_slot: Vec<u32>,
     /// Σ ‖p_i − p_{σ(i)}^v‖², m².
@@ -618,9 +649,9 @@ impl From<&plant::bus::Assignment> for AssignmentMsg {
                 .iter()
                 .map(|&v| plant::bus::vehicle_name(v))
                 .collect(),
-            positions: a.positions[..n].to_vec(),
-            offsets: a.offsets[..n].to_vec(),
-            slots: a.slots[..n].to_vec(),
+            positions: a.positions[..n].iter().map(Point2::from).collect(),
+            offsets: a.offsets[..n].iter().map(Point2::from).collect(),
+            slots: a.slots[..n].iter().map(Point2::from).collect(),
             assigned_slot: a.assigned_slot[..n].to_vec(),
             cost: a.cost,
         }
@@ -665,14 +696,138 @@ pub mod schema_name {
     pub const EVENT: &str = "fleet.Event";
     /// [`super::AssignmentMsg`].
     pub const ASSIGNMENT: &str = "fleet.Assignment";
+    /// [`super::PlotMsg`].
+    pub const PLOT: &str = "fleet.Plot";
+}
+
+/// A value per actuator input, N·m: not a point in the plane.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Inputs {
+    /// Drive (rear wheels).
+    #[serde(deserialize_with = "nan::de")]
+    pub drive: f64,
+    /// Steering.
+    #[serde(deserialize_with = "nan::de")]
+    pub steering: f64,
+}
+
+impl From<[f64; 2]> for Inputs {
+    fn from([drive, steering]: [f64; 2]) -> Self {
+        Self { drive, steering }
+    }
+}
+
+/// One car (or the virtual leader) in a [`PlotMsg`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlotCar {
+    /// Vehicle name: `L`, `1`, …
+    pub id: String,
+    /// x, m: the truth for a car, the reference for a virtual leader.
+    #[serde(deserialize_with = "nan::de")]
+    pub x: f64,
+    /// y, m.
+    #[serde(deserialize_with = "nan::de")]
+    pub y: f64,
+    /// Distance from its reference, m (simulated cars only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<f64>,
+    /// 1 healthy, (0, 1) partial fault, 0 excluded.
+    #[serde(deserialize_with = "nan::de")]
+    pub health: f64,
+    /// Its estimate of its additive actuator fault, N·m.
+    pub fault_estimate: Inputs,
+    /// The fault the actuators delivered, τ − τ_N (ground truth beside the estimate; saturation
+    /// included), N·m (simulated cars only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fault: Option<Inputs>,
+    /// τ_N it commanded, N·m.
+    pub tau: Inputs,
+    /// The law's named internals (`/agents/<id>/diagnostics` past its fixed fields).
+    pub diag: std::collections::BTreeMap<String, f64>,
+}
+
+/// One link in a [`PlotMsg`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlotLink {
+    /// `<from>_<to>`, as in `/channel/links/<from>_<to>`.
+    pub link: String,
+    /// δ_ji applied (1 on clean links).
+    #[serde(deserialize_with = "nan::de")]
+    pub delta: f64,
+    /// δ*, the mean the receiver knows.
+    #[serde(deserialize_with = "nan::de")]
+    pub delta_mean: f64,
+}
+
+/// What a layout plots, decimated to `record.plot_hz` (`/plot`): a copy of fields of the
+/// per-tick topics, in one message per sample so that a layout for any team size reads one
+/// topic (`/plot.cars[:]{id=="3"}.error`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlotMsg {
+    /// t_k, s.
+    pub t: f64,
+    /// Every agent, by vehicle id.
+    pub cars: Vec<PlotCar>,
+    /// Every link, in the channel's order.
+    pub links: Vec<PlotLink>,
+}
+
+/// JSON schema of [`PlotMsg`] for a log whose laws have these diagnostic keys.
+pub fn plot_schema(diag_keys: &[String]) -> String {
+    let inputs = |desc: &str| {
+        json!({"type": "object", "description": desc,
+               "properties": {"drive": num("drive, N·m"), "steering": num("steering, N·m")},
+               "required": ["drive", "steering"]})
+    };
+    let diag: Vec<(&str, serde_json::Value)> = diag_keys
+        .iter()
+        .map(|k| (k.as_str(), num("see the law's docs")))
+        .collect();
+    let car = json!({
+        "type": "object",
+        "properties": {
+            "id": {"type": "string", "description": "vehicle: L, 1, 2, …"},
+            "x": num("x, m (a virtual leader's reference)"),
+            "y": num("y, m"),
+            "error": num("distance from its reference, m"),
+            "health": num("1 healthy, (0, 1) partial fault, 0 excluded"),
+            "fault_estimate": inputs("its estimate of its additive actuator fault"),
+            "fault": inputs("the fault the actuators delivered, tau - tau_N (ground truth)"),
+            "tau": inputs("tau_N commanded"),
+            "diag": {"type": "object", "properties": props(&diag), "description": "the law's internals"},
+        },
+        "required": ["id", "x", "y", "health", "fault_estimate", "tau", "diag"],
+    });
+    let link = json!({
+        "type": "object",
+        "properties": {
+            "link": {"type": "string", "description": "<from>_<to>"},
+            "delta": num("delta_ji applied"),
+            "delta_mean": num("delta*, the mean the receiver knows"),
+        },
+        "required": ["link", "delta", "delta_mean"],
+    });
+    object(
+        schema_name::PLOT,
+        "What a layout plots, decimated: every car and link",
+        &[
+            ("t", num("t_k, s")),
+            ("cars", json!({"type": "array", "items": car})),
+            ("links", json!({"type": "array", "items": link})),
+        ],
+        &["t", "cars", "links"],
+    )
+}
+
+/// JSON schema of [`Point2`].
+fn point_schema() -> serde_json::Value {
+    json!({"type": "object", "properties": {"x": num("x, m"), "y": num("y, m")}, "required": ["x", "y"]})
 }
 
 /// JSON schema of [`AssignmentMsg`].
 pub fn assignment_schema() -> String {
-    let points = |desc: &str| {
-        json!({"type": "array", "items": {"type": "array", "items": {"type": NUM}, "minItems": 2, "maxItems": 2},
-               "description": desc})
-    };
+    let points =
+        |desc: &str| json!({"type": "array", "items": point_schema(), "description": desc});
     let fields = [
         ("t", num("when it was solved, s")),
         (
@@ -722,7 +877,8 @@ pub fn assignment_schema() -> String {
 
 /// JSON schema of [`EventMsg`].
 pub fn event_schema() -> String {
-    let opt = |desc: &str| json!({"type": ["string", "null"], "description": desc});
+    // Optional fields are left out of the message when empty (and so out of `required`).
+    let opt = |desc: &str| json!({"type": "string", "description": desc});
     let fields = [
         ("t", num("simulation time, s")),
         (
@@ -739,7 +895,7 @@ pub fn event_schema() -> String {
         ),
         (
             "source",
-            opt("the sending agent's vehicle (L, 1, …), null for other senders"),
+            opt("the sending agent's vehicle (L, 1, …), absent for other senders"),
         ),
         ("vehicle", opt("the vehicle it concerns")),
         (
@@ -755,7 +911,11 @@ pub fn event_schema() -> String {
             json!({"type": "string", "description": "the text"}),
         ),
     ];
-    let req: Vec<&str> = fields.iter().map(|f| f.0).collect();
+    let req: Vec<&str> = fields
+        .iter()
+        .map(|f| f.0)
+        .filter(|k| !["source", "vehicle", "channel"].contains(k))
+        .collect();
     object(
         schema_name::EVENT,
         "A fleet event with its fields",
@@ -792,7 +952,11 @@ mod tests {
 
     #[test]
     fn json_schemas_are_json() {
-        for s in [event_schema(), assignment_schema()] {
+        for s in [
+            event_schema(),
+            assignment_schema(),
+            plot_schema(&["s".into()]),
+        ] {
             let v: serde_json::Value = serde_json::from_str(&s).unwrap();
             assert!(v["title"].as_str().unwrap().starts_with("fleet."));
         }

@@ -34,10 +34,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::foxglove::{self, Timestamp};
 use crate::proto;
-use crate::scene::SceneBuilder;
+use crate::scene::{Mark, SceneBuilder};
 use crate::topics::{
-    self, AssignmentMsg, DiagnosticsMsg, ErrorMsg, EventMsg, Kinematics, LinkMsg, ReferenceMsg,
-    StateMsg, schema_name,
+    self, AssignmentMsg, DiagnosticsMsg, ErrorMsg, EventMsg, Inputs, Kinematics, LinkMsg, PlotCar,
+    PlotLink, PlotMsg, ReferenceMsg, StateMsg, schema_name,
 };
 
 /// Name of the metadata record holding the scenario.
@@ -51,10 +51,23 @@ pub const META_RECORDING: &str = "recording";
 /// `plant::bus`).
 const NONE: u32 = u32::MAX;
 
-/// Target uncompressed chunk size, bytes: about a second of a 4-follower fleet. The writer holds
-/// one chunk index per chunk until the summary is written, so this divides the recorder's only
-/// memory that grows with the run; a crashed recorder loses at most the chunk being written.
-const CHUNK_SIZE: u64 = 4 << 20;
+/// Uncompressed chunk size per channel of the log, bytes. The writer holds one chunk index per
+/// chunk until the summary is written, with one message-index offset per channel (~35 bytes of
+/// heap each, in the `mcap` crate's `BTreeMap`): the recorder's only memory that grows with the
+/// run. Chunks that grow with the channel count keep it at about 35 B / 512 KiB of uncompressed
+/// log, ~250 B per MiB of file at zstd's ~3.5×, whatever the team size.
+const CHUNK_BYTES_PER_CHANNEL: u64 = 512 << 10;
+/// Smallest and largest chunk, bytes. The chunk being written costs 16 bytes of message index per
+/// message in memory (a 64 MiB chunk of ~150-byte messages: ~7 MiB), and Foxglove decompresses a
+/// whole chunk to read any message of it. A killed recorder loses only what zstd and the file
+/// buffer held, not the chunk: [`crate::recover`] reads the unfinished chunk's stream.
+const CHUNK_MIN: u64 = 4 << 20;
+const CHUNK_MAX: u64 = 64 << 20;
+
+/// The chunk size for a log of `channels` channels.
+pub fn chunk_size(channels: usize) -> u64 {
+    (channels as u64 * CHUNK_BYTES_PER_CHANNEL).clamp(CHUNK_MIN, CHUNK_MAX)
+}
 
 /// One tick's data as the recorder collected it. Any part may be missing (empty) when the run
 /// ended early or a process died; what is there is written.
@@ -180,6 +193,11 @@ pub struct LogWriter<W: Write + Seek> {
     scene_channel: u16,
     path_channel: u16,
     path_every: u64,
+    marks_channel: u16,
+    plot_channel: u16,
+    plot_every: u64,
+    /// The diagnostic keys of each law in the log.
+    diag_keys: BTreeMap<String, Vec<String>>,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
     /// Schemas whose channels carry protobuf.
@@ -230,6 +248,17 @@ fn period_nanos(s: &Scenario) -> u64 {
     ((s.timing.control_period_s * 1e9).round() as u64).max(1)
 }
 
+/// Ticks between two `/plot` messages: round(1 / (plot_hz T_c)), at least 1.
+pub fn plot_every_ticks(s: &Scenario) -> u64 {
+    ((1.0 / (s.record.plot_hz * s.timing.control_period_s)).round() as u64).max(1)
+}
+
+/// How many channels a log of this scenario has: four per vehicle at most, one per link, and
+/// the fixed topics.
+fn channel_count(s: &Scenario) -> usize {
+    4 * s.vehicle_ids().len() + s.links().len() + 10
+}
+
 /// Ticks between two `/scene` updates: round(1 / (scene_hz T_c)), at least 1.
 pub fn scene_every_ticks(s: &Scenario) -> u64 {
     ((1.0 / (s.record.scene_hz * s.timing.control_period_s)).round() as u64).max(1)
@@ -270,13 +299,12 @@ impl<W: Write + Seek> LogWriter<W> {
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
-            .chunk_size(Some(CHUNK_SIZE))
-            // No per-channel message indexes: a reader decompresses a whole chunk to read any
-            // message of it anyway, and the chunk indexes (time ranges, offsets) are what seeking
-            // uses. Kept, they made every chunk index hold one offset per channel (~4 KiB at 16
-            // followers) in the recorder's memory until the end: ~75 B per tick, unbounded
-            // (docs/robustness.md).
-            .emit_message_indexes(false)
+            .chunk_size(Some(chunk_size(channel_count(scenario))))
+            // IMPORTANT: message indexes are required. Foxglove and `@mcap/core`'s indexed reader
+            // refuse a chunked file without them ("Chunks without message indexes are not
+            // currently supported"); the Python reader does not mind, so only the TypeScript
+            // check in the tests catches their absence.
+            .emit_message_indexes(true)
             // IMPORTANT: multi-threaded zstd output depends on the thread count, i.e. on the
             // machine; single-threaded output depends only on the input.
             .compression_threads(0);
@@ -333,6 +361,10 @@ impl<W: Write + Seek> LogWriter<W> {
             scene_channel: 0,
             path_channel: 0,
             path_every: ((1.0 / scenario.timing.control_period_s).round() as u64).max(1),
+            marks_channel: 0,
+            plot_channel: 0,
+            plot_every: plot_every_ticks(scenario),
+            diag_keys: BTreeMap::new(),
             tf_channel: 0,
             topic_of: BTreeMap::new(),
             protobuf: BTreeSet::new(),
@@ -364,6 +396,20 @@ impl<W: Write + Seek> LogWriter<W> {
         let scene = w.schema(foxglove::SCENE_UPDATE, foxglove::SCENE_UPDATE_SCHEMA)?;
         w.scene_channel = w.channel(scene, topics::SCENE, BTreeMap::new())?;
         w.path_channel = w.channel(scene, topics::SCENE_PATH, BTreeMap::new())?;
+        w.marks_channel = w.channel(scene, topics::SCENE_MARKS, BTreeMap::new())?;
+        let mut keys: Vec<String> = Vec::new();
+        for law in [w.leader_law.clone(), w.law.clone()] {
+            let k = topics::diag_keys(&law);
+            let used = topics::diag_names(&law).len().min(k.len());
+            for key in &k[..used] {
+                if !keys.contains(key) {
+                    keys.push(key.clone());
+                }
+            }
+            w.diag_keys.insert(law, k);
+        }
+        let plot = w.schema(schema_name::PLOT, &topics::plot_schema(&keys))?;
+        w.plot_channel = w.channel(plot, topics::PLOT, BTreeMap::new())?;
         let tf = w.schema(
             foxglove::FRAME_TRANSFORMS,
             foxglove::FRAME_TRANSFORMS_SCHEMA,
@@ -609,6 +655,10 @@ impl<W: Write + Seek> LogWriter<W> {
                 self.put_proto(ch, ns, |b| msg.encode(b))?;
             }
         }
+        if d.tick.is_multiple_of(self.plot_every) && !d.agents.is_empty() {
+            let msg = self.plot(d);
+            self.put(self.plot_channel, ns, &msg)?;
+        }
         if d.tick.is_multiple_of(self.scene_every)
             && (!d.truth.is_empty() || (!self.leader_car && !d.agents.is_empty()))
         {
@@ -621,6 +671,68 @@ impl<W: Write + Seek> LogWriter<W> {
             self.put(self.tf_channel, ns, &tf)?;
         }
         Ok(())
+    }
+
+    /// The `/plot` sample of a tick.
+    fn plot(&self, d: &TickData<'_>) -> PlotMsg {
+        let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
+        agents.sort_by_key(|a| a.vehicle);
+        let cars = agents
+            .into_iter()
+            .map(|a| {
+                let truth = d
+                    .truth
+                    .iter()
+                    .find(|s| s.vehicle == a.vehicle && s.flags & truth_flags::SIMULATED != 0);
+                let [rx, ry, _] = a.reference;
+                let law = if a.vehicle == LEADER {
+                    &self.leader_law
+                } else {
+                    &self.law
+                };
+                let n = (a.n_diag as usize).min(a.diag.len());
+                let diag = self
+                    .diag_keys
+                    .get(law)
+                    .map(|keys| {
+                        keys.iter()
+                            .cloned()
+                            .zip(a.diag[..n].iter().copied())
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                PlotCar {
+                    id: vehicle_name(a.vehicle),
+                    x: truth.map_or(rx, |s| s.x),
+                    y: truth.map_or(ry, |s| s.y),
+                    error: truth.map(|s| (s.x - rx).hypot(s.y - ry)),
+                    health: a.state.health,
+                    fault_estimate: Inputs::from(a.state.fault_estimate),
+                    fault: truth.map(|s| {
+                        Inputs::from([
+                            s.tau_applied[0] - s.tau_cmd[0],
+                            s.tau_applied[1] - s.tau_cmd[1],
+                        ])
+                    }),
+                    tau: Inputs::from(a.tau),
+                    diag,
+                }
+            })
+            .collect();
+        let links = d
+            .links
+            .iter()
+            .map(|l| PlotLink {
+                link: format!("{}_{}", vehicle_name(l.from), vehicle_name(l.to)),
+                delta: l.delta,
+                delta_mean: l.delta_mean,
+            })
+            .collect();
+        PlotMsg {
+            t: d.t,
+            cars,
+            links,
+        }
     }
 
     /// Write one event to `/events` (foxglove.Log) and `/events/structured`, at the event's own
@@ -657,7 +769,25 @@ impl<W: Write + Seek> LogWriter<W> {
             value: e.value,
             message: e.message().to_string(),
         };
-        self.put(self.events_structured, ns, &msg)
+        self.put(self.events_structured, ns, &msg)?;
+        let mark = match EventKind::from_u32(e.kind) {
+            EventKind::FaultOnset => Some((Mark::Fault, "fault")),
+            EventKind::Excluded => Some((Mark::Excluded, "excluded")),
+            EventKind::ProcessDied if role == Role::Plant => Some((Mark::Excluded, "died")),
+            _ => None,
+        };
+        if let Some((kind, what)) = mark
+            && e.vehicle != NONE
+        {
+            let label = match channel_name(e.channel) {
+                Some(c) => format!("{} {what} ({c})", vehicle_name(e.vehicle)),
+                None => format!("{} {what}", vehicle_name(e.vehicle)),
+            };
+            if let Some(update) = self.scene.mark(ns, e.vehicle, kind, &label) {
+                self.put(self.marks_channel, ns, &update)?;
+            }
+        }
+        Ok(())
     }
 
     /// Write one re-assignment to `/formation/assignment`, at its tick's time.

@@ -405,7 +405,7 @@ fn report_from_synthetic_log() {
         (a.data.vehicles.clone(), a.data.assigned_slot.clone()),
         (vec!["1".to_string(), "2".into()], vec![0, 1])
     );
-    assert_eq!(a.data.slots[1], [0.0, -0.5]);
+    assert_eq!((a.data.slots[1].x, a.data.slots[1].y), (0.0, -0.5));
 
     // RMS over [settle = 0.02 s, end]: ticks 2, 3, 4.
     let rms1 = ((0.1f64.powi(2) + 0.05f64.powi(2) + 0.0) / 3.0).sqrt();
