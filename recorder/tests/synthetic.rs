@@ -384,7 +384,10 @@ fn report_from_synthetic_log() {
         ("/events", 4),
         ("/events/structured", 4),
         ("/formation/assignment", 2),
+        ("/plot", 3),
         ("/scene", 3),
+        // A fault onset and an exclusion, each marked where its car was.
+        ("/scene/marks", 2),
         ("/scene/path", 1),
         ("/tf", 3),
     ];
