@@ -308,6 +308,7 @@ fn a_dead_recorder_fails_the_run_clearly_and_its_log_is_recovered() {
     // `fleet recover` does the same for a file cut anywhere.
     let bytes = std::fs::read(dir.path("r.mcap")).unwrap();
     std::fs::write(dir.path("cut.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    dir.unreadable("cut.mcap");
     let args = ["recover", "cut.mcap", "--out", "fixed.mcap"];
     let o = fleet(&dir.0, &args);
     assert!(o.status.success(), "{}", describe(&args, &o));

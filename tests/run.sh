@@ -9,7 +9,9 @@
 #   A fresh Debian's system python3 refuses `pip install` (PEP 668), so the tests never use it.
 # - tests/foxglove/node_modules: @mcap/core, the reader Foxglove is built on, and Foxglove Studio
 #   1.48 with playwright-core, which drive Debian's chromium headless (tests/foxglove/setup.sh).
-# Then `cargo test --release --workspace`, with FLEET_TEST_PYTHON and FLEET_TEST_NODE naming them.
+# Then `cargo test --release --workspace`, with FLEET_TEST_PYTHON and FLEET_TEST_NODE naming them,
+# and last, on its own, the test that opens every bundled scenario's log in Foxglove Studio
+# (tests/foxglove.rs; ignored by a plain `cargo test`). Arguments go to the first cargo test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -46,4 +48,5 @@ bash tests/foxglove/setup.sh
 
 export FLEET_TEST_PYTHON=$venv/bin/python
 export FLEET_TEST_NODE=$root/tests/foxglove
-exec cargo test --release --workspace "$@"
+cargo test --release --workspace "$@"
+cargo test --release --test tests -- --ignored --exact foxglove::every_bundled_scenario_opens_in_foxglove_with_its_layout

@@ -23,3 +23,6 @@ mod batch;
 mod crash;
 // `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
 mod soak;
+// Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
+// plain `cargo test`; tests/run.sh runs it on its own).
+mod foxglove;

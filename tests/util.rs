@@ -15,27 +15,108 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A fresh directory for one test, removed on drop unless the test failed.
-pub struct TempDir(pub PathBuf);
+/// A fresh directory for one test. When the test passes, every MCAP file left in it is read by
+/// Foxglove's own reader ([`mcap_core_validate`]; a test that cuts a log on purpose names it
+/// with [`TempDir::unreadable`]), then the directory is removed; a failed test leaves it.
+pub struct TempDir(pub PathBuf, std::cell::RefCell<Vec<PathBuf>>);
 
 impl TempDir {
     pub fn new(name: &str) -> Self {
         let p = std::env::temp_dir().join(format!("fleet-test-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&p);
         std::fs::create_dir_all(&p).unwrap();
-        Self(p)
+        Self(p, Default::default())
     }
     pub fn path(&self, file: &str) -> PathBuf {
         self.0.join(file)
+    }
+    /// `file` is damaged on purpose: not a log for readers.
+    pub fn unreadable(&self, file: &str) {
+        self.1.borrow_mut().push(self.path(file));
     }
 }
 
 impl Drop for TempDir {
     fn drop(&mut self) {
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.0);
+        if std::thread::panicking() {
+            return;
+        }
+        let mut logs = Vec::new();
+        mcap_files(&self.0, &mut logs);
+        logs.retain(|p| !self.1.borrow().contains(p));
+        if !logs.is_empty() {
+            let refs: Vec<&Path> = logs.iter().map(PathBuf::as_path).collect();
+            mcap_core_validate(&refs);
+        }
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn mcap_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let p = e.path();
+        if e.file_type().is_ok_and(|t| t.is_dir()) {
+            mcap_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "mcap") {
+            out.push(p);
         }
     }
+}
+
+/// The Python with the official MCAP reader that `tests/run.sh` installs (`FLEET_TEST_PYTHON`,
+/// else its default place).
+pub fn test_python() -> PathBuf {
+    let p = std::env::var_os("FLEET_TEST_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target/test-env/venv/bin/python"));
+    assert!(
+        p.exists(),
+        "{} is missing: run the tests with `bash tests/run.sh`, which installs the MCAP readers",
+        p.display()
+    );
+    p
+}
+
+/// `tests/foxglove` with its npm packages installed by `tests/run.sh` (`FLEET_TEST_NODE`).
+pub fn foxglove_dir() -> PathBuf {
+    let d = std::env::var_os("FLEET_TEST_NODE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("tests/foxglove"));
+    assert!(
+        d.join("node_modules/@mcap/core").exists(),
+        "{}/node_modules is missing: run the tests with `bash tests/run.sh`, which installs \
+         @mcap/core and Foxglove Studio",
+        d.display()
+    );
+    d
+}
+
+/// Read each file with `@mcap/core`'s `McapIndexedReader`, the reader Foxglove is built on
+/// (`tests/foxglove/check-mcap.mjs --strict-schemas`): every message, counted per topic against
+/// the summary's statistics, every JSON schema one Foxglove accepts. Returns its report per
+/// file (`{"file", "ok", "messages", "topics": {topic: count}}`); panics on any failure.
+pub fn mcap_core_validate(paths: &[&Path]) -> Vec<serde_json::Value> {
+    let script = foxglove_dir().join("check-mcap.mjs");
+    let out = Command::new("node")
+        .arg(&script)
+        .arg("--strict-schemas")
+        .args(paths)
+        .output()
+        .expect("node");
+    let reports: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    assert!(
+        out.status.success() && reports.len() == paths.len(),
+        "@mcap/core's indexed reader failed on {paths:?}:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    reports
 }
 
 /// Run `fleet ARGS` in `dir` and wait for it.
@@ -105,7 +186,7 @@ pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
 /// JSON summary `{topic: count}` plus `"_summary": bool`.
 pub fn python_validate(path: &Path) -> serde_json::Value {
     let script = root().join("recorder/tests/validate_mcap.py");
-    let out = Command::new("python3")
+    let out = Command::new(test_python())
         .arg(&script)
         .arg(path)
         .output()

@@ -29,6 +29,7 @@
 
 pub mod error;
 pub mod foxglove;
+pub mod layout;
 pub mod process;
 pub mod proto;
 pub mod recover;

@@ -143,6 +143,38 @@ fn meta_get<T: std::str::FromStr>(
         .ok_or_else(|| Error::format(path, format!("metadata `{record}`: missing or bad `{key}`")))
 }
 
+/// Every metadata record of a log, by name (the first of each name), read linearly without
+/// decompressing a chunk.
+fn metadata(
+    bytes: &[u8],
+    path: &Path,
+) -> Result<BTreeMap<String, BTreeMap<String, String>>, Error> {
+    let mut metas: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
+    for rec in mcap::read::LinearReader::new(bytes).map_err(Error::mcap(path))? {
+        if let Record::Metadata(m) = rec.map_err(Error::mcap(path))? {
+            metas.entry(m.name).or_insert(m.metadata);
+        }
+    }
+    Ok(metas)
+}
+
+fn scenario_in(
+    metas: &BTreeMap<String, BTreeMap<String, String>>,
+    path: &Path,
+) -> Result<Scenario, Error> {
+    let json = metas
+        .get(META_SCENARIO)
+        .and_then(|m| m.get("json"))
+        .ok_or_else(|| Error::format(path, "no `scenario` metadata: not a fleet log"))?;
+    serde_json::from_str(json).map_err(|e| Error::format(path, format!("metadata `scenario`: {e}")))
+}
+
+/// The scenario a log was recorded from (its `scenario` metadata), without reading its messages.
+pub fn scenario_of(path: &Path) -> Result<Scenario, Error> {
+    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    scenario_in(&metadata(&bytes, path)?, path)
+}
+
 impl Log {
     /// Read the log at `path`.
     pub fn load(path: &Path) -> Result<Self, Error> {
@@ -152,18 +184,8 @@ impl Log {
 
     /// Read a log held in memory; `path` only names it in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, Error> {
-        let mut metas: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
-        for rec in mcap::read::LinearReader::new(bytes).map_err(Error::mcap(path))? {
-            if let Record::Metadata(m) = rec.map_err(Error::mcap(path))? {
-                metas.entry(m.name).or_insert(m.metadata);
-            }
-        }
-        let scenario_json = metas
-            .get(META_SCENARIO)
-            .and_then(|m| m.get("json"))
-            .ok_or_else(|| Error::format(path, "no `scenario` metadata: not a fleet log"))?;
-        let scenario: Scenario = serde_json::from_str(scenario_json)
-            .map_err(|e| Error::format(path, format!("metadata `scenario`: {e}")))?;
+        let metas = metadata(bytes, path)?;
+        let scenario = scenario_in(&metas, path)?;
         let run = {
             let m = metas
                 .get(META_RUN)

@@ -613,26 +613,35 @@ fn scene_and_frames() {
     );
 }
 
-/// The official Python reader accepts the file (skipped when `python3 -c 'import mcap'` fails).
+/// The test tool `tests/run.sh` installs at `rel` (under the workspace root) or names in `var`.
+fn test_tool(var: &str, rel: &str) -> std::path::PathBuf {
+    let p = std::env::var_os(var)
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel));
+    assert!(
+        p.exists(),
+        "{} is missing: run the tests with `bash tests/run.sh`, which installs the MCAP readers",
+        p.display()
+    );
+    p
+}
+
+/// The official Python reader and `@mcap/core`'s indexed reader, the one Foxglove is built on,
+/// accept the file and count what the summary counts.
 #[test]
-fn official_python_reader_accepts_the_log() {
-    let ok = std::process::Command::new("python3")
-        .args(["-c", "import mcap"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        eprintln!("SKIPPED: python3 with the `mcap` package is not installed (pip install mcap)");
-        return;
-    }
+fn official_readers_accept_the_log() {
     let s = scenario();
     let path = out_dir().join("python.mcap");
     std::fs::write(&path, write_collected(&s, false)).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validate_mcap.py");
-    let out = std::process::Command::new("python3")
-        .arg(&script)
-        .arg(&path)
-        .output()
-        .unwrap();
+    let out = std::process::Command::new(test_tool(
+        "FLEET_TEST_PYTHON",
+        "target/test-env/venv/bin/python",
+    ))
+    .arg(&script)
+    .arg(&path)
+    .output()
+    .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -645,4 +654,29 @@ fn official_python_reader_accepts_the_log() {
     let counts: std::collections::BTreeMap<String, u64> =
         serde_json::from_value(v["topics"].clone()).unwrap();
     assert_eq!(counts, Log::load(&path).unwrap().counts);
+
+    let node = test_tool("FLEET_TEST_NODE", "tests/foxglove");
+    let out = std::process::Command::new("node")
+        .arg(node.join("check-mcap.mjs"))
+        .arg("--strict-schemas")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "@mcap/core: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let ts: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(v["topics"].clone()).unwrap();
+    let nonzero: std::collections::BTreeMap<String, u64> =
+        counts.into_iter().filter(|(_, n)| *n > 0).collect();
+    assert_eq!(
+        ts.into_iter()
+            .filter(|(_, n)| *n > 0)
+            .collect::<std::collections::BTreeMap<_, _>>(),
+        nonzero
+    );
 }

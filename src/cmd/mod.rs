@@ -4,6 +4,7 @@ mod batch;
 mod bench;
 mod check;
 mod compare;
+pub mod layout;
 mod recover;
 mod report;
 mod roles;
@@ -37,6 +38,8 @@ enum Command {
     Scenarios(scenarios::Args),
     /// Validate a scenario without running it.
     Check(check::Args),
+    /// Write a Foxglove layout made for a run: its team, its law, its faults and faded links.
+    Layout(layout::Args),
     /// Rewrite the log of a run whose recorder died as a finished, readable MCAP.
     Recover(recover::Args),
     /// A campaign: seeds × `--set` values, each a real fleet run, judged by `[expect]`.
@@ -111,6 +114,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Report(a) => report::execute(a),
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
+        Command::Layout(a) => layout::execute(a),
         Command::Recover(a) => recover::execute(a),
         Command::Batch(a) => batch::execute(a),
         Command::Bench(a) => bench::execute(a),

@@ -73,6 +73,8 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     for c in &finished.casualties {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }
+    let layout = crate::cmd::layout::path_for(&out);
+    crate::cmd::layout::write(&scenario, &layout)?;
     let report = recorder::report::report(&out)?;
     let verdict = scenario
         .expect
@@ -96,6 +98,10 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
             scenario.ticks(),
             finished.wall.as_secs_f64(),
             rate
+        );
+        println!(
+            "layout: {}  (Foxglove: open the log, then Layouts → Import from file)",
+            layout.display()
         );
     }
     Ok(0)
