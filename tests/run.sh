@@ -49,4 +49,4 @@ bash tests/foxglove/setup.sh
 export FLEET_TEST_PYTHON=$venv/bin/python
 export FLEET_TEST_NODE=$root/tests/foxglove
 cargo test --release --workspace "$@"
-cargo test --release --test tests -- --ignored --exact foxglove::every_bundled_scenario_opens_in_foxglove_with_its_layout
+cargo test --release --workspace --test tests -- --ignored --exact foxglove::every_bundled_scenario_opens_in_foxglove_with_its_layout

@@ -76,7 +76,7 @@ pub fn layout(s: &Scenario) -> Value {
             ));
             faults.push(series(
                 &car(id, &format!("fault.{c}")),
-                &format!("{name} {c} injected (τ − τ_N)"),
+                &format!("{name} {c} injected"),
             ));
         }
         plots.push((
@@ -297,8 +297,9 @@ fn scene_panel(s: &Scenario) -> Value {
         )
     };
     let r = |x: f64| (x * 100.0).round() / 100.0;
-    // Seen through a 45° field of view, a span d fills the view from about 1.2 d away.
-    let distance = r(1.3 * span + 1.0);
+    // Seen through a 45° field of view a span d fills the view from 1.2 d away; the tilt and the
+    // panel's aspect want a margin.
+    let distance = r(1.9 * span + 1.5);
     let grid = (span * 1.4).ceil().max(2.0);
     json!({
         "cameraState": {

@@ -1,14 +1,15 @@
 //! Recovering a log whose recorder died mid-run.
 //!
 //! A recorder killed with SIGKILL leaves its MCAP file as far as the operating system had it: the
-//! header, the metadata written at the start, the chunks that had left the writer's buffer, and
-//! likely half a chunk — no summary, no footer, so the official readers refuse it. Everything up
-//! to the last complete chunk is still good, though: each chunk is self-contained (its schemas
-//! and channels precede its messages in it) and carries a CRC. [`recover`] reads the file
-//! linearly, chunk by chunk, checking each chunk's CRC, keeps every record of every complete
-//! chunk, stops at the first damaged or missing byte, and rewrites what it kept as a finished,
-//! chunked, indexed MCAP with a summary. An `/events` note (and `recovery` metadata) says that
-//! the file was recovered, why, and how much it holds.
+//! header, the metadata written at the start, the chunks it had finished, and the part of the
+//! chunk it was writing that had left zstd's and the file's buffers (the `mcap` writer streams a
+//! chunk's compressed bytes to the file behind a placeholder header) — no summary, no footer, so
+//! the official readers refuse it. [`recover`] reads the file linearly, chunk by chunk, checking
+//! each finished chunk's CRC, keeps every record of every complete chunk, then decompresses the
+//! unfinished chunk's stream as far as it goes and keeps each complete record in it; it stops at
+//! the first damaged byte. It rewrites what it kept as a finished, chunked, indexed MCAP with a
+//! summary. An `/events` note (and `recovery` metadata) says that the file was recovered, why,
+//! and how much it holds.
 //!
 //! Records are copied as they are — schema and channel ids, encodings and message bytes
 //! unchanged — so the result decodes exactly as the original would have; only the note is new.

@@ -736,8 +736,9 @@ pub struct PlotCar {
     pub health: f64,
     /// Its estimate of its additive actuator fault, N·m.
     pub fault_estimate: Inputs,
-    /// The fault the actuators delivered, τ − τ_N (ground truth beside the estimate; saturation
-    /// included), N·m (simulated cars only).
+    /// The fault as injected (ground truth beside the estimate): what the scheduled faults do
+    /// to the command, τ − τ_N = −γ τ_N + ϑ before gain mismatch and saturation, N·m (simulated
+    /// cars only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault: Option<Inputs>,
     /// τ_N it commanded, N·m.
@@ -792,7 +793,7 @@ pub fn plot_schema(diag_keys: &[String]) -> String {
             "error": num("distance from its reference, m"),
             "health": num("1 healthy, (0, 1) partial fault, 0 excluded"),
             "fault_estimate": inputs("its estimate of its additive actuator fault"),
-            "fault": inputs("the fault the actuators delivered, tau - tau_N (ground truth)"),
+            "fault": inputs("the fault as injected, tau - tau_N = -gamma tau_N + theta (ground truth)"),
             "tau": inputs("tau_N commanded"),
             "diag": {"type": "object", "properties": props(&diag), "description": "the law's internals"},
         },

@@ -198,6 +198,8 @@ pub struct LogWriter<W: Write + Seek> {
     plot_every: u64,
     /// The diagnostic keys of each law in the log.
     diag_keys: BTreeMap<String, Vec<String>>,
+    /// Each car's actuator faults, as the scenario schedules them (ground truth for `/plot`).
+    faults: BTreeMap<VehicleId, Vec<plant::scenario::Fault>>,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
     /// Schemas whose channels carry protobuf.
@@ -365,6 +367,10 @@ impl<W: Write + Seek> LogWriter<W> {
             plot_channel: 0,
             plot_every: plot_every_ticks(scenario),
             diag_keys: BTreeMap::new(),
+            faults: scenario.faults.iter().fold(BTreeMap::new(), |mut m, f| {
+                m.entry(f.vehicle).or_insert_with(Vec::new).push(f.clone());
+                m
+            }),
             tf_channel: 0,
             topic_of: BTreeMap::new(),
             protobuf: BTreeSet::new(),
@@ -673,6 +679,18 @@ impl<W: Write + Seek> LogWriter<W> {
         Ok(())
     }
 
+    /// What the faults scheduled for car `s` do to its command at time t, τ − τ_N with τ the
+    /// faulty torque before gain mismatch and saturation (`plant::actuator::with_faults`, eq.
+    /// 4.28: −γ τ_N + ϑ); zero while its motors are off, which switches its faults off.
+    fn injected(&self, s: &TruthState, t: f64) -> Inputs {
+        let faults = self.faults.get(&s.vehicle).map_or(&[][..], Vec::as_slice);
+        if s.flags & truth_flags::MOTORS_ON == 0 || faults.is_empty() {
+            return Inputs::from([0.0, 0.0]);
+        }
+        let tau = plant::actuator::with_faults(s.tau_cmd, faults, t);
+        Inputs::from([tau[0] - s.tau_cmd[0], tau[1] - s.tau_cmd[1]])
+    }
+
     /// The `/plot` sample of a tick.
     fn plot(&self, d: &TickData<'_>) -> PlotMsg {
         let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
@@ -708,12 +726,7 @@ impl<W: Write + Seek> LogWriter<W> {
                     error: truth.map(|s| (s.x - rx).hypot(s.y - ry)),
                     health: a.state.health,
                     fault_estimate: Inputs::from(a.state.fault_estimate),
-                    fault: truth.map(|s| {
-                        Inputs::from([
-                            s.tau_applied[0] - s.tau_cmd[0],
-                            s.tau_applied[1] - s.tau_cmd[1],
-                        ])
-                    }),
+                    fault: truth.map(|s| self.injected(s, d.t)),
                     tau: Inputs::from(a.tau),
                     diag,
                 }
