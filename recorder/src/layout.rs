@@ -177,6 +177,28 @@ pub fn layout(s: &Scenario) -> Value {
     })
 }
 
+/// The links a fading schedule of `s` acts on, in the channel's order.
+pub fn faded_links(s: &Scenario) -> Vec<(VehicleId, VehicleId)> {
+    s.links()
+        .into_iter()
+        .filter(|&(from, to)| {
+            from != LEADER
+                && s.fading
+                    .iter()
+                    .any(|f| f.from == from && f.to.is_none_or(|x| x == to))
+        })
+        .collect()
+}
+
+/// The diagnostic keys of `law` that its layout plots, and so that `/plot` carries.
+pub fn plotted_diagnostics(law: &str) -> Vec<&'static str> {
+    internals(law)
+        .into_iter()
+        .flat_map(|(_, fields)| fields)
+        .filter_map(|(field, _)| field.strip_prefix("diag."))
+        .collect()
+}
+
 /// The path of a field of car `id` in `/plot`.
 fn car(id: VehicleId, field: &str) -> String {
     format!(
@@ -316,8 +338,17 @@ fn scene_panel(s: &Scenario) -> Value {
         },
         "followMode": "follow-pose",
         "followTf": crate::foxglove::WORLD_FRAME,
-        // No yellow line from the world origin to every car (a frame tree of depth one).
-        "scene": {"transforms": {"showLabel": false, "axisScale": 0.3, "lineWidth": 0, "lineColor": "#00000000"}},
+        "scene": {"transforms": {
+            "showLabel": false,
+            "axisScale": 0.3,
+            // No yellow line from the world origin to every car (a frame tree of depth one).
+            "lineWidth": 0,
+            "lineColor": "#00000000",
+            // IMPORTANT: Foxglove preloads `/tf` over the whole log by default, which reads every
+            // chunk of it (`/tf` is in all of them) before the plots' `/plot` chunks: a 60 s,
+            // 16-car log then showed 18 s of its plots after 36 s, 60 s after 6 s without it.
+            "enablePreloading": false,
+        }},
         "transforms": {},
         "topics": {
             topics::SCENE: {"visible": true},

@@ -743,7 +743,8 @@ pub struct PlotCar {
     pub fault: Option<Inputs>,
     /// τ_N it commanded, N·m.
     pub tau: Inputs,
-    /// The law's named internals (`/agents/<id>/diagnostics` past its fixed fields).
+    /// The law's internals that its layout plots (`crate::layout::plotted_diagnostics`; all of
+    /// them are in `/agents/<id>/diagnostics`).
     pub diag: std::collections::BTreeMap<String, f64>,
 }
 
@@ -769,7 +770,7 @@ pub struct PlotMsg {
     pub t: f64,
     /// Every agent, by vehicle id.
     pub cars: Vec<PlotCar>,
-    /// Every link, in the channel's order.
+    /// Every faded link, in the channel's order.
     pub links: Vec<PlotLink>,
 }
 

@@ -64,6 +64,14 @@ const CHUNK_BYTES_PER_CHANNEL: u64 = 512 << 10;
 const CHUNK_MIN: u64 = 4 << 20;
 const CHUNK_MAX: u64 = 64 << 20;
 
+/// `/plot` is written in chunks of its own, so that Foxglove, which reads a chunk only if it holds
+/// a topic it needs, fills a layout's plots without decompressing the whole log (a 60 s,
+/// 16-car log is ~1.5 GB of chunks). Its samples are held back and written as one chunk when
+/// this many bytes or this much simulated time have gathered (and at the end): each batch also
+/// closes the data chunk being written, one more chunk index (~4 KiB at 16 followers) per batch.
+const PLOT_BATCH_BYTES: usize = 2 << 20;
+const PLOT_BATCH_NS: u64 = 10_000_000_000;
+
 /// The chunk size for a log of `channels` channels.
 pub fn chunk_size(channels: usize) -> u64 {
     (channels as u64 * CHUNK_BYTES_PER_CHANNEL).clamp(CHUNK_MIN, CHUNK_MAX)
@@ -196,10 +204,15 @@ pub struct LogWriter<W: Write + Seek> {
     marks_channel: u16,
     plot_channel: u16,
     plot_every: u64,
-    /// The diagnostic keys of each law in the log.
-    diag_keys: BTreeMap<String, Vec<String>>,
     /// Each car's actuator faults, as the scenario schedules them (ground truth for `/plot`).
     faults: BTreeMap<VehicleId, Vec<plant::scenario::Fault>>,
+    /// The diagnostic keys `/plot` carries, per law (those a layout plots).
+    plot_keys: BTreeMap<String, Vec<(usize, String)>>,
+    /// The links `/plot` carries: those a fading schedule acts on.
+    plot_links: BTreeSet<(VehicleId, VehicleId)>,
+    /// `/plot` samples held back: (header, bytes), and their size.
+    plot_batch: Vec<(MessageHeader, Vec<u8>)>,
+    plot_batch_bytes: usize,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
     /// Schemas whose channels carry protobuf.
@@ -248,6 +261,15 @@ pub fn tick_nanos(s: &Scenario, tick: u64) -> u64 {
 
 fn period_nanos(s: &Scenario) -> u64 {
     ((s.timing.control_period_s * 1e9).round() as u64).max(1)
+}
+
+/// `x` to 6 significant digits: `/plot` is for the eye, and its JSON halves in size.
+fn sig6(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(5 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
 }
 
 /// Ticks between two `/plot` messages: round(1 / (plot_hz T_c)), at least 1.
@@ -366,11 +388,14 @@ impl<W: Write + Seek> LogWriter<W> {
             marks_channel: 0,
             plot_channel: 0,
             plot_every: plot_every_ticks(scenario),
-            diag_keys: BTreeMap::new(),
             faults: scenario.faults.iter().fold(BTreeMap::new(), |mut m, f| {
                 m.entry(f.vehicle).or_insert_with(Vec::new).push(f.clone());
                 m
             }),
+            plot_keys: BTreeMap::new(),
+            plot_links: crate::layout::faded_links(scenario).into_iter().collect(),
+            plot_batch: Vec::new(),
+            plot_batch_bytes: 0,
             tf_channel: 0,
             topic_of: BTreeMap::new(),
             protobuf: BTreeSet::new(),
@@ -405,14 +430,17 @@ impl<W: Write + Seek> LogWriter<W> {
         w.marks_channel = w.channel(scene, topics::SCENE_MARKS, BTreeMap::new())?;
         let mut keys: Vec<String> = Vec::new();
         for law in [w.leader_law.clone(), w.law.clone()] {
-            let k = topics::diag_keys(&law);
-            let used = topics::diag_names(&law).len().min(k.len());
-            for key in &k[..used] {
+            let all = topics::diag_keys(&law);
+            let plotted: Vec<(usize, String)> = crate::layout::plotted_diagnostics(&law)
+                .into_iter()
+                .filter_map(|k| all.iter().position(|a| a == k).map(|i| (i, k.to_string())))
+                .collect();
+            for (_, key) in &plotted {
                 if !keys.contains(key) {
                     keys.push(key.clone());
                 }
             }
-            w.diag_keys.insert(law, k);
+            w.plot_keys.insert(law, plotted);
         }
         let plot = w.schema(schema_name::PLOT, &topics::plot_schema(&keys))?;
         w.plot_channel = w.channel(plot, topics::PLOT, BTreeMap::new())?;
@@ -560,8 +588,8 @@ impl<W: Write + Seek> LogWriter<W> {
         self.put_buf(channel, ns)
     }
 
-    /// Write the buffer as one message.
-    fn put_buf(&mut self, channel: u16, ns: u64) -> Result<(), Error> {
+    /// The header of the next message on `channel` at `ns`, counted as written.
+    fn header(&mut self, channel: u16, ns: u64) -> MessageHeader {
         let entry = self.written.entry(channel).or_insert((0, 0));
         let header = MessageHeader {
             channel_id: channel,
@@ -571,6 +599,43 @@ impl<W: Write + Seek> LogWriter<W> {
         };
         entry.0 = entry.0.wrapping_add(1);
         entry.1 += 1;
+        header
+    }
+
+    /// Hold back this tick's `/plot` sample; write the batch when it is full.
+    fn put_plot(&mut self, ns: u64, d: &TickData<'_>) -> Result<(), Error> {
+        let msg = self.plot(d);
+        let bytes = serde_json::to_vec(&msg)
+            .map_err(|e| Error::format(&self.path, format!("encoding /plot: {e}")))?;
+        let header = self.header(self.plot_channel, ns);
+        self.plot_batch_bytes += bytes.len();
+        self.plot_batch.push((header, bytes));
+        let first = self.plot_batch[0].0.log_time;
+        if self.plot_batch_bytes >= PLOT_BATCH_BYTES || ns >= first + PLOT_BATCH_NS {
+            self.flush_plot()?;
+        }
+        Ok(())
+    }
+
+    /// Write the held-back `/plot` samples as a chunk of their own.
+    fn flush_plot(&mut self) -> Result<(), Error> {
+        if self.plot_batch.is_empty() {
+            return Ok(());
+        }
+        let path = self.path.clone();
+        self.mcap.flush().map_err(Error::mcap(&path))?;
+        for (header, bytes) in self.plot_batch.drain(..) {
+            self.mcap
+                .write_to_known_channel(&header, &bytes)
+                .map_err(Error::mcap(&path))?;
+        }
+        self.plot_batch_bytes = 0;
+        self.mcap.flush().map_err(Error::mcap(&path))
+    }
+
+    /// Write the buffer as one message.
+    fn put_buf(&mut self, channel: u16, ns: u64) -> Result<(), Error> {
+        let header = self.header(channel, ns);
         self.mcap
             .write_to_known_channel(&header, &self.buf)
             .map_err(Error::mcap(&self.path))
@@ -662,8 +727,7 @@ impl<W: Write + Seek> LogWriter<W> {
             }
         }
         if d.tick.is_multiple_of(self.plot_every) && !d.agents.is_empty() {
-            let msg = self.plot(d);
-            self.put(self.plot_channel, ns, &msg)?;
+            self.put_plot(ns, d)?;
         }
         if d.tick.is_multiple_of(self.scene_every)
             && (!d.truth.is_empty() || (!self.leader_car && !d.agents.is_empty()))
@@ -688,7 +752,7 @@ impl<W: Write + Seek> LogWriter<W> {
             return Inputs::from([0.0, 0.0]);
         }
         let tau = plant::actuator::with_faults(s.tau_cmd, faults, t);
-        Inputs::from([tau[0] - s.tau_cmd[0], tau[1] - s.tau_cmd[1]])
+        Inputs::from([sig6(tau[0] - s.tau_cmd[0]), sig6(tau[1] - s.tau_cmd[1])])
     }
 
     /// The `/plot` sample of a tick.
@@ -710,24 +774,24 @@ impl<W: Write + Seek> LogWriter<W> {
                 };
                 let n = (a.n_diag as usize).min(a.diag.len());
                 let diag = self
-                    .diag_keys
+                    .plot_keys
                     .get(law)
                     .map(|keys| {
                         keys.iter()
-                            .cloned()
-                            .zip(a.diag[..n].iter().copied())
+                            .filter(|(i, _)| *i < n)
+                            .map(|(i, k)| (k.clone(), sig6(a.diag[*i])))
                             .collect()
                     })
                     .unwrap_or_default();
                 PlotCar {
                     id: vehicle_name(a.vehicle),
-                    x: truth.map_or(rx, |s| s.x),
-                    y: truth.map_or(ry, |s| s.y),
-                    error: truth.map(|s| (s.x - rx).hypot(s.y - ry)),
-                    health: a.state.health,
-                    fault_estimate: Inputs::from(a.state.fault_estimate),
+                    x: sig6(truth.map_or(rx, |s| s.x)),
+                    y: sig6(truth.map_or(ry, |s| s.y)),
+                    error: truth.map(|s| sig6((s.x - rx).hypot(s.y - ry))),
+                    health: sig6(a.state.health),
+                    fault_estimate: Inputs::from(a.state.fault_estimate.map(sig6)),
                     fault: truth.map(|s| self.injected(s, d.t)),
-                    tau: Inputs::from(a.tau),
+                    tau: Inputs::from(a.tau.map(sig6)),
                     diag,
                 }
             })
@@ -735,9 +799,10 @@ impl<W: Write + Seek> LogWriter<W> {
         let links = d
             .links
             .iter()
+            .filter(|l| self.plot_links.contains(&(l.from, l.to)))
             .map(|l| PlotLink {
                 link: format!("{}_{}", vehicle_name(l.from), vehicle_name(l.to)),
-                delta: l.delta,
+                delta: sig6(l.delta),
                 delta_mean: l.delta_mean,
             })
             .collect();
@@ -825,6 +890,7 @@ impl<W: Write + Seek> LogWriter<W> {
     /// Write the `recording` metadata, the summary and the footer; flush, and hand back the
     /// stream.
     pub fn finish(mut self, losses: Losses, end: End) -> Result<(Summary, W), Error> {
+        self.flush_plot()?;
         let summary = Summary {
             messages: self.counts(),
             ticks_expected: self.ticks,
