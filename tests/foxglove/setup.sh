@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # setup.sh: installs what tests/foxglove needs, idempotently, on a Debian machine.
 #   1. Debian's chromium (/usr/bin/chromium), if missing;
-#   2. node_modules from package-lock.json (npm ci), if missing or older than the lock file.
+#   2. node_modules from package-lock.json (npm ci), if missing or older than the lock file
+#      (Debian's nodejs and npm first, if there is no node).
 # Needs only the Debian mirrors and the npm registry. Run as root, or as a user with sudo.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -39,9 +40,16 @@ else
   echo "chromium: installed ($(/usr/bin/chromium --version 2>/dev/null | head -1))"
 fi
 
-# 2. node_modules
-command -v node >/dev/null 2>&1 || fail "node is missing (need Node.js >= 18)"
-command -v npm >/dev/null 2>&1 || fail "npm is missing"
+# 2. node_modules (Debian's nodejs and npm first, if the machine has no node)
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  echo "node: apt-get install -y nodejs npm"
+  "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/tmp/fleet-foxglove-apt-node.log 2>&1 \
+    || { "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -qq >/dev/null 2>&1 &&
+         "${SUDO[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/tmp/fleet-foxglove-apt-node.log 2>&1; } \
+    || fail "apt-get install nodejs npm failed (see /tmp/fleet-foxglove-apt-node.log)"
+fi
+node -e 'process.exit(+process.versions.node.split(".")[0] >= 18 ? 0 : 1)' \
+  || fail "node $(node --version) is too old (need Node.js >= 18)"
 cd "$here"
 stamp="node_modules/.package-lock.json"   # npm writes this on every install
 if [ -d node_modules ] && [ -f "$stamp" ] && [ ! "$stamp" -ot package-lock.json ]; then
