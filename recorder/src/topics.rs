@@ -722,12 +722,6 @@ impl From<[f64; 2]> for Inputs {
 pub struct PlotCar {
     /// Vehicle name: `L`, `1`, …
     pub id: String,
-    /// x, m: the truth for a car, the reference for a virtual leader.
-    #[serde(deserialize_with = "nan::de")]
-    pub x: f64,
-    /// y, m.
-    #[serde(deserialize_with = "nan::de")]
-    pub y: f64,
     /// Distance from its reference, m (simulated cars only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<f64>,
@@ -738,11 +732,9 @@ pub struct PlotCar {
     pub fault_estimate: Inputs,
     /// The fault as injected (ground truth beside the estimate): what the scheduled faults do
     /// to the command, τ − τ_N = −γ τ_N + ϑ before gain mismatch and saturation, N·m (simulated
-    /// cars only).
+    /// cars with a fault scheduled only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault: Option<Inputs>,
-    /// τ_N it commanded, N·m.
-    pub tau: Inputs,
     /// The law's internals that its layout plots (`crate::layout::plotted_diagnostics`; all of
     /// them are in `/agents/<id>/diagnostics`).
     pub diag: std::collections::BTreeMap<String, f64>,
@@ -761,8 +753,8 @@ pub struct PlotLink {
     pub delta_mean: f64,
 }
 
-/// What a layout plots, decimated to `record.plot_hz` (`/plot`): a copy of fields of the
-/// per-tick topics, in one message per sample so that a layout for any team size reads one
+/// What a layout plots, decimated to `record.plot_hz` (`/plot`): a copy of the fields of the
+/// per-tick topics that a layout plots (only those: it is held in memory in batches), in one message per sample so that a layout for any team size reads one
 /// topic (`/plot.cars[:]{id=="3"}.error`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlotMsg {
@@ -789,16 +781,13 @@ pub fn plot_schema(diag_keys: &[String]) -> String {
         "type": "object",
         "properties": {
             "id": {"type": "string", "description": "vehicle: L, 1, 2, …"},
-            "x": num("x, m (a virtual leader's reference)"),
-            "y": num("y, m"),
             "error": num("distance from its reference, m"),
             "health": num("1 healthy, (0, 1) partial fault, 0 excluded"),
             "fault_estimate": inputs("its estimate of its additive actuator fault"),
             "fault": inputs("the fault as injected, tau - tau_N = -gamma tau_N + theta (ground truth)"),
-            "tau": inputs("tau_N commanded"),
             "diag": {"type": "object", "properties": props(&diag), "description": "the law's internals"},
         },
-        "required": ["id", "x", "y", "health", "fault_estimate", "tau", "diag"],
+        "required": ["id", "health", "fault_estimate", "diag"],
     });
     let link = json!({
         "type": "object",

@@ -67,10 +67,10 @@ const CHUNK_MAX: u64 = 64 << 20;
 /// `/plot` is written in chunks of its own, so that Foxglove, which reads a chunk only if it holds
 /// a topic it needs, fills a layout's plots without decompressing the whole log (a 60 s,
 /// 16-car log is ~1.5 GB of chunks). Its samples are held back and written as one chunk when
-/// this many bytes or this much simulated time have gathered (and at the end): each batch also
+/// this many bytes (~20 s at 16 followers) or this much simulated time have gathered (and at the end): each batch also
 /// closes the data chunk being written, one more chunk index (~4 KiB at 16 followers) per batch.
 const PLOT_BATCH_BYTES: usize = 2 << 20;
-const PLOT_BATCH_NS: u64 = 10_000_000_000;
+const PLOT_BATCH_NS: u64 = 20_000_000_000;
 
 /// The chunk size for a log of `channels` channels.
 pub fn chunk_size(channels: usize) -> u64 {
@@ -785,13 +785,12 @@ impl<W: Write + Seek> LogWriter<W> {
                     .unwrap_or_default();
                 PlotCar {
                     id: vehicle_name(a.vehicle),
-                    x: sig6(truth.map_or(rx, |s| s.x)),
-                    y: sig6(truth.map_or(ry, |s| s.y)),
                     error: truth.map(|s| sig6((s.x - rx).hypot(s.y - ry))),
                     health: sig6(a.state.health),
                     fault_estimate: Inputs::from(a.state.fault_estimate.map(sig6)),
-                    fault: truth.map(|s| self.injected(s, d.t)),
-                    tau: Inputs::from(a.tau.map(sig6)),
+                    fault: truth
+                        .filter(|s| self.faults.contains_key(&s.vehicle))
+                        .map(|s| self.injected(s, d.t)),
                     diag,
                 }
             })
