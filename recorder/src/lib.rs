@@ -10,6 +10,9 @@
 //! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
 //!   ([`topics`], protobuf per [`proto`]) and, for the eye, a 3D scene and frame tree
 //!   ([`scene`], [`foxglove`]).
+//! - [`layout::layout`] is the Foxglove layout made for a run (`fleet layout`, and beside every
+//!   log `fleet run` writes): 3D, errors, fault estimates beside the injected faults, δ, the
+//!   law's internals and the events, fitted to the team and the law.
 //! - [`recover::recover`] rewrites the log of a recorder that died mid-run (a truncated file)
 //!   as a finished one, keeping every complete chunk.
 //! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
