@@ -103,6 +103,32 @@ fn nan_is_refused() {
 /// shows that validation comes first; that a run which fails *after* its processes and shared
 /// memory exist leaves nothing either is what `tests/crash.rs` checks, for every process that
 /// can die.)
+/// A NaN in either entry of a two-channel gain is refused naming the gain, for every law that
+/// has such gains (`f64::min` drops a NaN, so a check on the smaller entry passed it).
+#[test]
+fn a_nan_gain_is_refused_naming_it() {
+    let dir = TempDir::new("nan-gain");
+    for (scenario, key, value) in [
+        ("ch3-severe-fault", "alpha", "[nan,3.4]"),
+        ("ch3-severe-fault", "obs_k3", "[1.0,nan]"),
+        ("ch3-formation", "k_c", "[nan,2.0]"),
+        ("ch4-fading", "c", "[nan,1.0]"),
+    ] {
+        let set = format!("control.gains.{key}={value}");
+        for cmd in ["check", "run"] {
+            let args = [cmd, scenario, "--set", set.as_str()];
+            let out = fleet(&dir.0, &args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{}", describe(&args, &out));
+            assert!(
+                err.contains(key) && err.contains("NaN"),
+                "{}",
+                describe(&args, &out)
+            );
+        }
+    }
+}
+
 #[test]
 fn a_refused_run_starts_nothing() {
     let dir = TempDir::new("noshm");

@@ -92,16 +92,7 @@ pub fn layout(s: &Scenario) -> Value {
         ));
     }
 
-    let faded: Vec<(VehicleId, VehicleId)> = s
-        .links()
-        .into_iter()
-        .filter(|&(from, to)| {
-            from != LEADER
-                && s.fading
-                    .iter()
-                    .any(|f| f.from == from && f.to.is_none_or(|x| x == to))
-        })
-        .collect();
+    let faded = faded_links(s);
     if !faded.is_empty() {
         let deltas: Vec<Value> = faded
             .iter()

@@ -626,6 +626,18 @@ fn test_tool(var: &str, rel: &str) -> std::path::PathBuf {
     p
 }
 
+/// Run a reader; its stdout, or a failure that shows what it printed.
+fn stdout_of(cmd: &mut std::process::Command) -> String {
+    let out = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
 /// The official Python reader and `@mcap/core`'s indexed reader, the one Foxglove is built on,
 /// accept the file and count what the summary counts.
 #[test]
@@ -634,21 +646,8 @@ fn official_readers_accept_the_log() {
     let path = out_dir().join("python.mcap");
     std::fs::write(&path, write_collected(&s, false)).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validate_mcap.py");
-    let out = std::process::Command::new(test_tool(
-        "FLEET_TEST_PYTHON",
-        "target/test-env/venv/bin/python",
-    ))
-    .arg(&script)
-    .arg(&path)
-    .output()
-    .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        stdout,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let python = test_tool("FLEET_TEST_PYTHON", "target/test-env/venv/bin/python");
+    let stdout = stdout_of(std::process::Command::new(python).arg(&script).arg(&path));
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["_summary"], true);
     let counts: std::collections::BTreeMap<String, u64> =
@@ -656,17 +655,11 @@ fn official_readers_accept_the_log() {
     assert_eq!(counts, Log::load(&path).unwrap().counts);
 
     let node = test_tool("FLEET_TEST_NODE", "tests/foxglove");
-    let out = std::process::Command::new("node")
-        .arg(node.join("check-mcap.mjs"))
-        .arg("--strict-schemas")
-        .arg(&path)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "@mcap/core: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = stdout_of(
+        std::process::Command::new("node")
+            .arg(node.join("check-mcap.mjs"))
+            .arg("--strict-schemas")
+            .arg(&path),
     );
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let ts: std::collections::BTreeMap<String, u64> =

@@ -13,11 +13,15 @@ pub struct Args {
     /// Resolve the scenario's `[[draws]]` with this seed instead of its own.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Change one key of the scenario before it is checked, as `fleet run --set` does.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
     let overrides = launch::Overrides {
         seed: a.seed,
+        set: crate::cmd::run::settings(&a.set)?,
         ..Default::default()
     };
     let (scenario, warnings) = launch::load(&a.scenario, &overrides)?;

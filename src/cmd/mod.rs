@@ -8,7 +8,7 @@ pub mod layout;
 mod recover;
 mod report;
 mod roles;
-mod run;
+pub mod run;
 mod scenarios;
 mod soak;
 mod sweep;

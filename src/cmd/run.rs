@@ -107,15 +107,16 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     Ok(0)
 }
 
-/// `--set` arguments of `fleet run`: one value each (several are `fleet batch`'s).
-fn settings(args: &[String]) -> anyhow::Result<Vec<crate::overrides::Setting>> {
+/// `--set` arguments of `fleet run` and `fleet check`: one value each (several are `fleet
+/// batch`'s).
+pub fn settings(args: &[String]) -> anyhow::Result<Vec<crate::overrides::Setting>> {
     let specs = crate::overrides::parse_specs(args).map_err(InputError)?;
     specs
         .into_iter()
         .map(|mut s| {
             if s.values.len() != 1 {
                 return Err(InputError(format!(
-                    "--set {}: `fleet run` takes one value per key ({} given); `fleet batch` runs several",
+                    "--set {}: `fleet run` and `fleet check` take one value per key ({} given); `fleet batch` runs several",
                     s.key,
                     s.values.len()
                 ))

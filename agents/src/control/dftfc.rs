@@ -228,10 +228,10 @@ impl Gains {
             message,
         };
         let positive = [
-            ("alpha", self.alpha[0].min(self.alpha[1])),
-            ("beta", self.beta[0].min(self.beta[1])),
-            ("obs_k1", self.obs_k1[0].min(self.obs_k1[1])),
-            ("obs_k2", self.obs_k2[0].min(self.obs_k2[1])),
+            ("alpha", super::min2(self.alpha)),
+            ("beta", super::min2(self.beta)),
+            ("obs_k1", super::min2(self.obs_k1)),
+            ("obs_k2", super::min2(self.obs_k2)),
             ("filter_hz", self.filter_hz.unwrap_or(1.0)),
             ("threshold", self.threshold.unwrap_or(0.5)),
             ("severe_fraction", self.severe_fraction),
@@ -247,8 +247,8 @@ impl Gains {
             }
         }
         let non_negative = [
-            ("obs_k3", self.obs_k3[0].min(self.obs_k3[1])),
-            ("obs_k4", self.obs_k4[0].min(self.obs_k4[1])),
+            ("obs_k3", super::min2(self.obs_k3)),
+            ("obs_k4", super::min2(self.obs_k4)),
             ("confirm_s", self.confirm_s),
             ("classify_s", self.classify_s),
             ("clear_s", self.clear_s),

@@ -160,13 +160,13 @@ impl Gains {
             message,
         };
         let positive = [
-            ("k_c", self.k_c[0].min(self.k_c[1])),
+            ("k_c", super::min2(self.k_c)),
             ("look_ahead", self.look_ahead),
             ("max_correction", self.max_correction),
             ("accel_fraction", self.accel_fraction),
             ("speed_eps", self.speed_eps),
             ("k_psi", self.k_psi),
-            ("k_v", self.k_v[0].min(self.k_v[1])),
+            ("k_v", super::min2(self.k_v)),
         ];
         for (k, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -174,7 +174,7 @@ impl Gains {
             }
         }
         let non_negative = [
-            ("k_o", self.k_o[0].min(self.k_o[1])),
+            ("k_o", super::min2(self.k_o)),
             ("safety_radius", self.safety_radius),
             ("avoid_max", self.avoid_max),
             ("max_age", self.max_age),

@@ -37,6 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use super::consensus::{self, Consensus, Fold, OffsetFrame, sat, sig2};
 use super::ftcc_smc::{non_negative, positive};
+use super::min2;
 use super::{Input, Law, Output, parse_gains};
 use crate::error::GainsError;
 
@@ -147,14 +148,6 @@ impl Default for Gains {
             max_age: 0.5,
         }
     }
-}
-
-/// The pair's value for a range check: its smaller entry, or the first NaN or infinity, which
-/// `f64::min` would drop (NaN) or hide behind the other entry (+inf) and the check then pass.
-fn min2(x: [f64; 2]) -> f64 {
-    x.into_iter()
-        .find(|v| !v.is_finite())
-        .unwrap_or(x[0].min(x[1]))
 }
 
 fn ratio(p: [u32; 2]) -> f64 {

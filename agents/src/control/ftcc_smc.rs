@@ -30,6 +30,7 @@ use plant::scenario::Control;
 use serde::{Deserialize, Serialize};
 
 use super::consensus::{self, Consensus, Fold, OffsetFrame, sat};
+use super::min2;
 use super::{Input, Law, Output, parse_gains};
 use crate::error::GainsError;
 
@@ -147,14 +148,6 @@ pub(crate) fn non_negative(law: &str, pairs: &[(&str, f64)]) -> Result<(), Gains
         }
     }
     Ok(())
-}
-
-/// The pair's value for a range check: its smaller entry, or the first NaN or infinity, which
-/// `f64::min` would drop (NaN) or hide behind the other entry (+inf) and the check then pass.
-fn min2(x: [f64; 2]) -> f64 {
-    x.into_iter()
-        .find(|v| !v.is_finite())
-        .unwrap_or(x[0].min(x[1]))
 }
 
 impl Gains {

@@ -219,6 +219,14 @@ pub fn follower_broadcast(meas: &Measured, out: &Output, wheelbase: f64, team: u
 }
 
 /// Refuses to build follower law `law` for a vehicle that is not a follower of `scenario`.
+/// The pair's value for a range check: its smaller entry, or the first NaN or infinity, which
+/// `f64::min` would drop (NaN) or hide behind the other entry (+inf) and the check then pass.
+pub(crate) fn min2(x: [f64; 2]) -> f64 {
+    x.into_iter()
+        .find(|v| !v.is_finite())
+        .unwrap_or(x[0].min(x[1]))
+}
+
 pub(crate) fn require_follower(
     scenario: &Scenario,
     me: VehicleId,
