@@ -50,6 +50,8 @@ fn every_bundled_scenario_opens_in_foxglove_with_its_layout() {
     let out = Command::new("node")
         .arg(foxglove_dir().join("open-studio.mjs"))
         .arg(&manifest_path)
+        // A log takes 35-60 s here (two page loads); room for a slower or busier machine.
+        .env("FOXGLOVE_LOG_TIMEOUT_S", "180")
         .output()
         .expect("node");
     let stdout = String::from_utf8_lossy(&out.stdout);
