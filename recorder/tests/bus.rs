@@ -1,6 +1,8 @@
 //! `recorder::run` on a real iceoryx2 bus, in one test process: a thread plays plant, agents and
 //! channel (no child processes), the recorder runs in another.
 
+mod readers;
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -181,6 +183,7 @@ fn record(name: &str, upto: u64) -> (recorder::Summary, Log, Duration) {
     let summary = rec.join().unwrap().unwrap();
     let took = started.elapsed();
     cleanup(&prefix);
+    readers::mcap_core(&out);
     (summary, Log::load(&out).unwrap(), took)
 }
 

@@ -2,6 +2,8 @@
 //! with the writer, read back with the report, numbers checked by hand; and determinism: the
 //! same data, written twice or collected in another arrival order, gives the same bytes.
 
+mod readers;
+
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
@@ -613,31 +615,6 @@ fn scene_and_frames() {
     );
 }
 
-/// The test tool `tests/run.sh` installs at `rel` (under the workspace root) or names in `var`.
-fn test_tool(var: &str, rel: &str) -> std::path::PathBuf {
-    let p = std::env::var_os(var)
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel));
-    assert!(
-        p.exists(),
-        "{} is missing: run the tests with `bash tests/run.sh`, which installs the MCAP readers",
-        p.display()
-    );
-    p
-}
-
-/// Run a reader; its stdout, or a failure that shows what it printed.
-fn stdout_of(cmd: &mut std::process::Command) -> String {
-    let out = cmd.output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "{cmd:?}: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
-
 /// The official Python reader and `@mcap/core`'s indexed reader, the one Foxglove is built on,
 /// accept the file and count what the summary counts.
 #[test]
@@ -646,21 +623,15 @@ fn official_readers_accept_the_log() {
     let path = out_dir().join("python.mcap");
     std::fs::write(&path, write_collected(&s, false)).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/validate_mcap.py");
-    let python = test_tool("FLEET_TEST_PYTHON", "target/test-env/venv/bin/python");
-    let stdout = stdout_of(std::process::Command::new(python).arg(&script).arg(&path));
+    let python = readers::test_tool("FLEET_TEST_PYTHON", "target/test-env/venv/bin/python");
+    let stdout = readers::stdout_of(std::process::Command::new(python).arg(&script).arg(&path));
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["_summary"], true);
     let counts: std::collections::BTreeMap<String, u64> =
         serde_json::from_value(v["topics"].clone()).unwrap();
     assert_eq!(counts, Log::load(&path).unwrap().counts);
 
-    let node = test_tool("FLEET_TEST_NODE", "tests/foxglove");
-    let stdout = stdout_of(
-        std::process::Command::new("node")
-            .arg(node.join("check-mcap.mjs"))
-            .arg("--strict-schemas")
-            .arg(&path),
-    );
+    let stdout = readers::mcap_core(&path);
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let ts: std::collections::BTreeMap<String, u64> =
         serde_json::from_value(v["topics"].clone()).unwrap();
