@@ -272,20 +272,16 @@ fn sig6(x: f64) -> f64 {
     (x * scale).round() / scale
 }
 
-/// Ticks between two `/plot` messages: round(1 / (plot_hz T_c)), at least 1.
-pub fn plot_every_ticks(s: &Scenario) -> u64 {
-    ((1.0 / (s.record.plot_hz * s.timing.control_period_s)).round() as u64).max(1)
-}
-
 /// How many channels a log of this scenario has: four per vehicle at most, one per link, and
 /// the fixed topics.
 fn channel_count(s: &Scenario) -> usize {
     4 * s.vehicle_ids().len() + s.links().len() + 10
 }
 
-/// Ticks between two `/scene` updates: round(1 / (scene_hz T_c)), at least 1.
-pub fn scene_every_ticks(s: &Scenario) -> u64 {
-    ((1.0 / (s.record.scene_hz * s.timing.control_period_s)).round() as u64).max(1)
+/// Ticks between two messages of a topic written at `hz`: round(1 / (hz T_c)), at least 1
+/// (`/scene` and `/tf` at `record.scene_hz`, `/plot` at `record.plot_hz`, `/scene/path` at 1 Hz).
+pub fn ticks_between(s: &Scenario, hz: f64) -> u64 {
+    ((1.0 / (hz * s.timing.control_period_s)).round() as u64).max(1)
 }
 
 fn name_of(v: u32) -> Option<String> {
@@ -370,7 +366,7 @@ impl<W: Write + Seek> LogWriter<W> {
             leader_law: law_of(scenario, LEADER).to_string(),
             period_ns: period_nanos(scenario),
             every: scenario.record.every_ticks.max(1),
-            scene_every: scene_every_ticks(scenario),
+            scene_every: ticks_between(scenario, scenario.record.scene_hz),
             ticks: scenario.ticks(),
             leader_car: scenario.leader.kind == LeaderKind::Car,
             schema_state: 0,
@@ -384,10 +380,10 @@ impl<W: Write + Seek> LogWriter<W> {
             assignment: 0,
             scene_channel: 0,
             path_channel: 0,
-            path_every: ((1.0 / scenario.timing.control_period_s).round() as u64).max(1),
+            path_every: ticks_between(scenario, 1.0),
             marks_channel: 0,
             plot_channel: 0,
-            plot_every: plot_every_ticks(scenario),
+            plot_every: ticks_between(scenario, scenario.record.plot_hz),
             faults: scenario.faults.iter().fold(BTreeMap::new(), |mut m, f| {
                 m.entry(f.vehicle).or_insert_with(Vec::new).push(f.clone());
                 m
