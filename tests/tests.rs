@@ -16,6 +16,8 @@ mod ch3;
 mod ch4;
 // Chapter 5 (AFTCC): both scenarios as real fleets, the baseline, the fading; σ over ten lengths.
 mod ch5;
+// Every bundled scenario's states and report numbers, pinned against tests/golden/outcomes.json.
+mod golden;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
