@@ -156,14 +156,7 @@ pub const DOMAIN: u64 = u64::from_be_bytes(*b"channel/");
 /// distinct keys.
 pub fn key(seed: u64, from: VehicleId, to: VehicleId, tick: u64) -> u64 {
     let link = (u64::from(from) << 32) | u64::from(to);
-    splitmix64(splitmix64(splitmix64(seed ^ DOMAIN) ^ link) ^ tick)
-}
-
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    plant::keyed::key(seed, DOMAIN, &[link, tick])
 }
 
 /// δ_ji of link `from → to` at `tick` under N(δ*, σ²) on (0, 1]: a pure function of its

@@ -10,6 +10,7 @@
 pub mod actuator;
 pub mod bus;
 pub mod integrate;
+pub mod keyed;
 pub mod measure;
 pub mod model;
 pub mod process;

@@ -5,40 +5,30 @@
 //! Why deterministic per (seed, vehicle, tick): a run must be reproducible to the bit whatever
 //! the order in which the plant serves its cars, and a replay of one tick must not depend on
 //! how many draws came before it. So the draws of (seed, vehicle, tick) come from a fresh
-//! [`Xoshiro256PlusPlus`] seeded (via `seed_from_u64`) with a splitmix64-style hash of those
-//! three numbers and a domain tag (so that other users of the run's seed, e.g. channel fading,
-//! draw from unrelated streams). All six components are always drawn, in the order
-//! x, y, φ, ψ, v, w, so a zero standard deviation on one does not shift the others.
+//! [`Xoshiro256PlusPlus`] keyed by those three numbers and a domain tag ([`crate::keyed`]), so
+//! that other users of the run's seed, e.g. channel fading, draw from unrelated streams. All
+//! six components are always drawn, in the order x, y, φ, ψ, v, w, so a zero standard
+//! deviation on one does not shift the others.
 
-use rand::SeedableRng;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::keyed;
 use crate::scenario::Noise;
 
 /// Domain tag hashed into every noise stream ("plant/noise"), separating it from other
 /// consumers of the scenario seed.
 pub const DOMAIN: u64 = 0x706c_616e_742f_6e6f;
 
-/// The splitmix64 finalizer (Steele, Lea & Flood 2014): a bijective mix of 64 bits.
-pub fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// The 64-bit seed of the noise stream of (seed, vehicle, tick): the three chained through
-/// [`splitmix64`] with [`DOMAIN`].
+/// The 64-bit seed of the noise stream of (seed, vehicle, tick): [`keyed::key`] with
+/// [`DOMAIN`].
 pub fn stream_seed(seed: u64, vehicle: u32, tick: u64) -> u64 {
-    let h = splitmix64(seed ^ DOMAIN);
-    let h = splitmix64(h ^ u64::from(vehicle));
-    splitmix64(h ^ tick)
+    keyed::key(seed, DOMAIN, &[u64::from(vehicle), tick])
 }
 
 /// The generator of (seed, vehicle, tick).
 pub fn rng(seed: u64, vehicle: u32, tick: u64) -> Xoshiro256PlusPlus {
-    Xoshiro256PlusPlus::seed_from_u64(stream_seed(seed, vehicle, tick))
+    keyed::stream(seed, DOMAIN, &[u64::from(vehicle), tick])
 }
 
 /// The noise added to (x, y, φ, ψ, v, w) for (seed, vehicle, tick), in m, m, rad, rad, m/s,

@@ -658,8 +658,7 @@ pub enum FaultyTag {
 /// A random draw of fault parameters, for campaigns (`[[draws]]`, see docs/campaigns.md).
 ///
 /// Each drawn quantity is a pure function of (scenario seed, draw index, quantity): a uniform
-/// from its own stream (the generator of [`crate::measure`], seeded through the same
-/// splitmix64 chain with its own domain tag), so adding one range to a draw never changes what
+/// from its own stream ([`crate::keyed`], with its own domain tag), so adding one range to a draw never changes what
 /// another quantity draws, and the same seed always resolves to the same fault list. The draw
 /// *sets* the fields of the faults it names (it never adds to them), so resolving twice gives
 /// the same scenario.
@@ -736,11 +735,8 @@ const DRAW_DOMAIN: u64 = 0x706c_616e_742f_6472;
 
 /// A uniform in [0, 1) for (seed, draw, quantity): its own generator, 53 random bits.
 fn draw_unit(seed: u64, draw: usize, quantity: u64) -> f64 {
-    use crate::measure::splitmix64;
-    use rand::{Rng, SeedableRng};
-    let h = splitmix64(seed ^ DRAW_DOMAIN);
-    let h = splitmix64(h ^ draw as u64);
-    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(splitmix64(h ^ quantity));
+    use rand::Rng;
+    let mut rng = crate::keyed::stream(seed, DRAW_DOMAIN, &[draw as u64, quantity]);
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
