@@ -22,6 +22,7 @@ use crate::bus::{
 use crate::integrate::{self, CarState};
 use crate::measure;
 use crate::model::VehicleParams;
+use crate::scenario::path::{PathState, evaluate};
 use crate::scenario::{Disturbance, Fault, Initial, LeaderKind, Noise, Path2, Scenario};
 
 /// One simulated car.
@@ -404,53 +405,17 @@ fn from_initial(i: &Initial) -> CarState {
 /// A car placed on a path at t = 0: its position, heading and speed, and the steering angle of
 /// the path's curvature κ (ψ = atan(L κ), within the steering limit).
 fn on_path(path: &Path2, p: &VehicleParams) -> CarState {
-    // Position, velocity and acceleration of the path at t = 0.
-    let (pos, vel, acc) = match *path {
-        Path2::Circle {
-            speed,
-            omega,
-            start,
-            heading0,
-        } => {
-            let (s, c) = heading0.sin_cos();
-            (
-                start,
-                [speed * c, speed * s],
-                [-speed * omega * s, speed * omega * c],
-            )
-        }
-        Path2::Lissajous {
-            amplitude: a,
-            omega: w,
-            phase: ph,
-            center: c,
-        } => (
-            [c[0] + a[0] * ph[0].sin(), c[1] + a[1] * ph[1].cos()],
-            [a[0] * w[0] * ph[0].cos(), -a[1] * w[1] * ph[1].sin()],
-            [
-                -a[0] * w[0] * w[0] * ph[0].sin(),
-                -a[1] * w[1] * w[1] * ph[1].cos(),
-            ],
-        ),
-        Path2::Line {
-            start,
-            heading,
-            speed,
-        } => (
-            start,
-            [speed * heading.cos(), speed * heading.sin()],
-            [0.0, 0.0],
-        ),
-    };
-    let v = vel[0].hypot(vel[1]);
-    let phi = if v > 0.0 { vel[1].atan2(vel[0]) } else { 0.0 };
+    let PathState { pos, vel, acc, .. } = evaluate(path, 0.0);
+    // Not `PathState::heading`: a car at a standstill starts heading along x, not along `acc`.
+    let v = vel.x.hypot(vel.y);
+    let phi = if v > 0.0 { vel.y.atan2(vel.x) } else { 0.0 };
     let kappa = if v > 1e-9 {
-        (vel[0] * acc[1] - vel[1] * acc[0]) / v.powi(3)
+        (vel.x * acc.y - vel.y * acc.x) / v.powi(3)
     } else {
         0.0
     };
     let psi = (p.l * kappa).atan().clamp(-p.psi_max, p.psi_max);
-    CarState::new(pos[0], pos[1], phi, psi, v, 0.0)
+    CarState::new(pos.x, pos.y, phi, psi, v, 0.0)
 }
 
 #[cfg(test)]

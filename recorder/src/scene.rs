@@ -11,6 +11,7 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use plant::bus::{AgentOutput, LEADER, TruthState, VehicleId, truth_flags, vehicle_name};
+use plant::scenario::path::evaluate;
 use plant::scenario::{LeaderKind, Path2, Scenario};
 
 use crate::foxglove::{
@@ -69,9 +70,9 @@ pub fn health_color(health: f64, motors_on: bool) -> Color {
 }
 
 /// Where the leader's path is at time t (one evaluator for the whole product:
-/// [`agents::reference::evaluate`]).
+/// [`plant::scenario::path::evaluate`]).
 pub fn path_point(path: &Path2, t: f64) -> [f64; 2] {
-    let p = agents::reference::evaluate(path, t).pos;
+    let p = evaluate(path, t).pos;
     [p.x, p.y]
 }
 

@@ -24,6 +24,10 @@ use serde::{Deserialize, Serialize};
 use crate::bus::{LEADER, MAX_FOLLOWERS, VehicleId};
 use crate::model::VehicleParams;
 
+pub mod path;
+
+pub use path::Path2;
+
 /// A scenario as written in a TOML file (see `scenarios/*.toml`).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -202,50 +206,6 @@ pub enum LeaderKind {
     Virtual,
     /// A simulated car.
     Car,
-}
-
-/// A reference path, as a function of time.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Path2 {
-    /// ẋ = V cos(Ωt + θ0), ẏ = V sin(Ωt + θ0): a circle of radius V/Ω, starting at `start`.
-    Circle {
-        /// V, m/s.
-        speed: f64,
-        /// Ω, rad/s.
-        omega: f64,
-        /// Where the path is at t = 0, m.
-        #[serde(default)]
-        start: [f64; 2],
-        /// θ0, rad: direction of travel at t = 0.
-        #[serde(default)]
-        heading0: f64,
-    },
-    /// x = c_x + a_x sin(ω_x t + p_x), y = c_y + a_y cos(ω_y t + p_y): Lissajous curves, which
-    /// include the thesis' chapter 4 path (a_x = a_y = r, ω_x = −2, ω_y = 1) and figure eights.
-    Lissajous {
-        /// (a_x, a_y), m.
-        amplitude: [f64; 2],
-        /// (ω_x, ω_y), rad/s.
-        omega: [f64; 2],
-        /// (p_x, p_y), rad.
-        #[serde(default)]
-        phase: [f64; 2],
-        /// (c_x, c_y), m.
-        #[serde(default)]
-        center: [f64; 2],
-    },
-    /// A straight line at constant speed.
-    Line {
-        /// Where the path is at t = 0, m.
-        #[serde(default)]
-        start: [f64; 2],
-        /// Direction, rad.
-        #[serde(default)]
-        heading: f64,
-        /// Speed, m/s.
-        speed: f64,
-    },
 }
 
 /// One follower.
