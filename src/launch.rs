@@ -83,37 +83,6 @@ pub fn new_prefix() -> String {
     )
 }
 
-/// Remove everything iceoryx2 left for this prefix: `/dev/shm/<prefix>*` and the files under its
-/// root path. Returns how many entries were removed.
-pub fn cleanup_shm(prefix: &str) -> usize {
-    let mut removed = 0;
-    let mut dirs = vec![PathBuf::from("/dev/shm")];
-    if let Ok(config) = plant::bus::Bus::config(prefix) {
-        dirs.push(PathBuf::from(config.global.root_path().to_string()));
-    }
-    while let Some(dir) = dirs.pop() {
-        let Ok(entries) = fs::read_dir(&dir) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let path = e.path();
-            let name = e.file_name().to_string_lossy().to_string();
-            let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
-            if name.starts_with(prefix) {
-                let ok = if is_dir {
-                    fs::remove_dir_all(&path).is_ok()
-                } else {
-                    fs::remove_file(&path).is_ok()
-                };
-                removed += ok as usize;
-            } else if is_dir && !dir.starts_with("/dev/shm") {
-                dirs.push(path);
-            }
-        }
-    }
-    removed
-}
-
 /// How a run ended.
 #[derive(Debug)]
 pub struct Finished {
@@ -219,7 +188,7 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
     fs::write(&scenario_file, serde_json::to_vec_pretty(s)?)
         .context("writing the resolved scenario")?;
     let result = supervise(s, out, opts, &prefix, &run_dir, &scenario_file);
-    cleanup_shm(&prefix);
+    plant::bus::remove_leftovers(&prefix);
     if !opts.keep_run_dir {
         let _ = fs::remove_dir_all(&run_dir);
     }

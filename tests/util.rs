@@ -146,28 +146,12 @@ pub fn fleet_ok(dir: &Path, args: &[&str]) -> Output {
     out
 }
 
-/// Entries in /dev/shm (and iceoryx2's root dir) whose name starts with `prefix`.
+/// iceoryx2's files (shared memory and bookkeeping) whose name starts with `prefix`.
 pub fn shm_entries(prefix: &str) -> Vec<String> {
-    let mut v = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        walk(Path::new(dir), prefix, &mut v);
-    }
-    v
-}
-
-fn walk(dir: &Path, prefix: &str, v: &mut Vec<String>) {
-    let Ok(rd) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in rd.flatten() {
-        let name = e.file_name().to_string_lossy().to_string();
-        if name.starts_with(prefix) {
-            v.push(e.path().display().to_string());
-        } else if e.file_type().map(|t| t.is_dir()).unwrap_or(false) && !dir.starts_with("/dev/shm")
-        {
-            walk(&e.path(), prefix, v);
-        }
-    }
+    plant::bus::leftovers(prefix)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect()
 }
 
 /// Every message of an MCAP file as (topic, log_time, bytes), in file order.

@@ -52,21 +52,6 @@ fn out_dir() -> PathBuf {
     d
 }
 
-/// Remove what iceoryx2 may have left under this prefix.
-fn cleanup(prefix: &str) {
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(prefix) {
-                let _ =
-                    std::fs::remove_file(e.path()).or_else(|_| std::fs::remove_dir_all(e.path()));
-            }
-        }
-    }
-}
-
 /// Play plant, agents and channel for ticks `0..upto`, then leave.
 fn fake_fleet(prefix: &str, s: &Scenario, upto: u64) {
     let n = s.n_followers() + 1;
@@ -182,7 +167,7 @@ fn record(name: &str, upto: u64) -> (recorder::Summary, Log, Duration) {
     fake_fleet(&prefix, &s, upto);
     let summary = rec.join().unwrap().unwrap();
     let took = started.elapsed();
-    cleanup(&prefix);
+    plant::bus::remove_leftovers(&prefix);
     readers::mcap_core(&out);
     (summary, Log::load(&out).unwrap(), took)
 }

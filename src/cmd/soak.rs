@@ -348,42 +348,16 @@ fn mem(pid: u32) -> Option<Mem> {
     })
 }
 
-/// Directories where a run keeps shared memory and iceoryx2's bookkeeping.
-fn shm_dirs(prefix: &str) -> Vec<PathBuf> {
-    let mut dirs = vec![PathBuf::from("/dev/shm")];
-    if let Ok(config) = plant::bus::Bus::config(prefix) {
-        dirs.push(PathBuf::from(config.global.root_path().to_string()));
-    }
-    dirs
-}
-
-/// The run's entries (name starts with `prefix`) under `dirs`, recursively outside /dev/shm.
-fn entries(prefix: &str) -> Vec<(PathBuf, std::fs::Metadata)> {
-    let mut out = Vec::new();
-    let mut dirs = shm_dirs(prefix);
-    while let Some(dir) = dirs.pop() {
-        let Ok(rd) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        for e in rd.flatten() {
-            let Ok(md) = e.metadata() else { continue };
-            if e.file_name().to_string_lossy().starts_with(prefix) {
-                out.push((e.path(), md));
-            } else if md.is_dir() && !dir.starts_with("/dev/shm") {
-                dirs.push(e.path());
-            }
-        }
-    }
-    out
-}
-
 fn shm(prefix: &str) -> Shm {
     use std::os::unix::fs::MetadataExt;
-    let es = entries(prefix);
+    let es: Vec<_> = plant::bus::leftovers(prefix)
+        .into_iter()
+        .filter_map(|p| std::fs::symlink_metadata(&p).ok())
+        .collect();
     Shm {
         entries: es.len() as u64,
-        bytes: es.iter().map(|(_, m)| m.len()).sum(),
-        allocated: es.iter().map(|(_, m)| m.blocks() * 512).sum(),
+        bytes: es.iter().map(|m| m.len()).sum(),
+        allocated: es.iter().map(|m| m.blocks() * 512).sum(),
     }
 }
 
@@ -490,9 +464,9 @@ pub fn execute(a: Args) -> Result<i32> {
     let leftovers: Vec<String> = prefix
         .as_deref()
         .map(|p| {
-            entries(p)
-                .into_iter()
-                .map(|(path, _)| path.display().to_string())
+            plant::bus::leftovers(p)
+                .iter()
+                .map(|path| path.display().to_string())
                 .collect()
         })
         .unwrap_or_default();

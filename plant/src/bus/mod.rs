@@ -30,6 +30,7 @@ mod names;
 mod open;
 mod plant_to_agent;
 mod plant_to_recorder;
+mod shm;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
@@ -43,6 +44,7 @@ pub use open::{
 };
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
+pub use shm::{leftovers, remove_leftovers};
 
 /// A vehicle's number: 0 is the leader L, 1…N the followers, as in the thesis.
 pub type VehicleId = u32;

@@ -97,9 +97,15 @@ pub struct Ports {
 pub const RECORDER_BUFFER: usize = 1024;
 
 impl Bus {
-    /// The iceoryx2 config of a run: default but for its prefix.
+    /// The iceoryx2 config every run starts from (iceoryx2's defaults); it fixes the root path
+    /// [`super::leftovers`] searches.
+    pub fn base_config() -> Config {
+        Config::default()
+    }
+
+    /// The iceoryx2 config of a run: [`Bus::base_config`] but for its prefix.
     pub fn config(prefix: &str) -> Result<Config, BusError> {
-        let mut config = Config::default();
+        let mut config = Self::base_config();
         config.global.prefix = FileName::new(prefix.as_bytes()).map_err(ice("prefix", prefix))?;
         Ok(config)
     }
@@ -484,19 +490,6 @@ mod tests {
         format!("fleettest{}{}_", std::process::id(), name)
     }
 
-    fn cleanup(prefix: &str) {
-        for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-            if let Ok(rd) = std::fs::read_dir(dir) {
-                for e in rd.flatten() {
-                    if e.file_name().to_string_lossy().starts_with(prefix) {
-                        let _ = std::fs::remove_dir_all(e.path())
-                            .or_else(|_| std::fs::remove_file(e.path()));
-                    }
-                }
-            }
-        }
-    }
-
     #[test]
     fn slices_travel_with_their_tick_and_limits_follow_the_fleet() {
         let p = prefix("slices");
@@ -523,7 +516,7 @@ mod tests {
             assert!(publisher(&ports.agent_output, "o").is_err());
             drop(pubs);
         }
-        cleanup(&p);
+        crate::bus::remove_leftovers(&p);
     }
 
     #[test]
@@ -541,8 +534,8 @@ mod tests {
             assert!(sub_a.receive().unwrap().is_some());
             assert!(sub_b.receive().unwrap().is_none());
         }
-        cleanup(&a);
-        cleanup(&b);
+        crate::bus::remove_leftovers(&a);
+        crate::bus::remove_leftovers(&b);
     }
 
     #[test]
@@ -557,6 +550,6 @@ mod tests {
             assert!(t0.elapsed() >= Duration::from_millis(20));
             assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
         }
-        cleanup(&p);
+        crate::bus::remove_leftovers(&p);
     }
 }
