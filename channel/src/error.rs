@@ -6,14 +6,15 @@ use plant::bus::BusError;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// Opening the run's bus or one of its ports failed, sending a slice failed, or SIGINT /
-    /// SIGTERM arrived ([`BusError::Terminated`]).
+    /// Opening the run's bus or one of its ports failed, sending a slice failed, waiting on the
+    /// inbox failed, SIGINT / SIGTERM arrived ([`BusError::Terminated`]), or the plant died
+    /// ([`BusError::Died`]).
     #[error(transparent)]
     Bus(#[from] BusError),
     /// An iceoryx2 operation on an open port failed.
     #[error("channel: {what} on `{port}` at tick {tick}: {message}")]
     Port {
-        /// What was tried: receive, wait, notify, send.
+        /// What was tried: receive, notify, send.
         what: &'static str,
         /// The port, named after its service.
         port: &'static str,

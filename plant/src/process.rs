@@ -6,9 +6,9 @@
 //! of tick k for the recorder; integrate [t_k, t_{k+1}).
 //!
 //! Services: publishes `measurements`, `truth`, `events`, notifies `tick`; subscribes to
-//! `agents/output` and `channel/links`, waits on `plant/inbox`, which only the channel notifies:
-//! the channel publishes a tick's links once it holds every agent's output of that tick, so one
-//! wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
+//! `agents/output` and `channel/links`, waits on `plant/inbox`, which the channel notifies (the
+//! agents only once the channel has died): the channel publishes a tick's links once it holds
+//! every agent's output of that tick, so one wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
 //! channel's, so that a late agent is reported by the channel first and the tick still closes.
 //!
 //! # When a process dies

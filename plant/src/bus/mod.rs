@@ -1,6 +1,6 @@
 //! The bus: every message the processes of a run exchange, the names of the services that carry
-//! them, and how those services are opened. Defined once, here, in the crate every process
-//! already depends on.
+//! them, how those services are opened and waited on, and what a run leaves on disk. Defined
+//! once, here, in the crate every process already depends on.
 //!
 //! One tick k of the lock-step (t_k = k T_c), with the data flowing one way:
 //!
@@ -14,10 +14,18 @@
 //! The plant integrates [t_k, t_{k+1}) once it holds every command of tick k and the channel's
 //! links of tick k, then publishes Measurements(k+1); agents read their neighbours' faded states
 //! of tick k beside it. Neighbour information is therefore one control period old, as over a
-//! real radio, and the channel never sits on the critical path of the tick.
+//! real radio. The channel's hop is on the critical path once per tick: the agents wake only the
+//! channel, and the channel wakes the plant once it has published the tick's links, so the plant
+//! is woken once per tick rather than once per agent (after the channel has died, the agents
+//! wake the plant themselves).
 //!
-//! Each process has one inbox event it waits on (no busy spinning); data never travels in events,
-//! and every wake-up drains every subscriber, because events coalesce.
+//! The plant, the channel and each agent wait on one inbox event (`plant/inbox`,
+//! `channel/inbox`, `tick`) through [`wait_ready`]: a bounded spin that yields the CPU at every
+//! turn ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
+//! `--realtime`), then a block on the listener. Data never travels in events, and every wake-up
+//! drains every subscriber, because events coalesce. The recorder takes no part in the
+//! lock-step and has no inbox: it drains its subscribers and sleeps between drains that bring
+//! nothing.
 
 use iceoryx2::prelude::ZeroCopySend;
 

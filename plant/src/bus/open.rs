@@ -1,8 +1,13 @@
-//! Opening the run's services with limits sized from the fleet.
+//! Opening the run's services with limits sized from the fleet, and waiting on them.
 //!
 //! Every process opens every service with the same settings (`open_or_create`), so whichever
 //! starts first creates it. The run's prefix (`Config.global.prefix`) keeps parallel runs apart;
-//! the launcher removes everything under it when the run ends.
+//! the launcher removes everything under it when the run ends ([`super::remove_leftovers`]).
+//!
+//! Waiting: [`wait_ready`] spins for [`spin_budget`] (yielding at every turn), then blocks on a
+//! listener; [`Bus::wait_until`] polls a condition, sleeping a millisecond between looks. The
+//! bus's liveness ([`Bus::node_alive`], [`Bus::remove_dead`]) is iceoryx2's node list, asked
+//! only when someone has gone quiet.
 
 use std::time::{Duration, Instant};
 
@@ -67,9 +72,6 @@ pub struct Bus {
     /// The run's prefix.
     pub prefix: String,
 }
-
-/// Ports a process may open, typed.
-pub mod ports {}
 
 /// The typed port factories of a run.
 pub struct Ports {
