@@ -75,6 +75,9 @@ fn every_bundled_scenario_keeps_its_outcome() {
             name,
             json!({"states": state_digests(&log), "report": report(&dir.0, &log)}),
         );
+        // Read by @mcap/core and by Foxglove itself in tests/foxglove.rs, which runs the same
+        // scenarios; here only the digests matter, and reading 8 logs again costs 80 s.
+        std::fs::remove_file(&log).unwrap();
     }
     let now = Value::Object(now);
     let path = root().join(GOLDEN);
