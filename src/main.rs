@@ -13,6 +13,7 @@
 mod bundled;
 mod cmd;
 mod launch;
+mod laws;
 mod overrides;
 mod signals;
 

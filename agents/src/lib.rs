@@ -25,6 +25,8 @@
 //!     mode with disturbances (eq. 5.13–5.18);
 //!   - [`control::consensus`]: the faded-consensus terms chapters 4 and 5 share;
 //!   - [`control::leader`]: the virtual vehicle / virtual leader (id 0) of chapters 3–5.
+//! - [`catalog`]: which law each agent runs and which of a law's internals a layout plots, for
+//!   the recorder's description of a run's laws.
 //! - [`observer`]: chapter 3's HOSM observer ([`observer::hosm`]).
 //! - [`assignment`]: the formation pattern for a team size and the optimal, deterministic
 //!   re-assignment of eq. 3.49–3.50.
@@ -61,6 +63,7 @@
 #![deny(missing_docs)]
 
 pub mod assignment;
+pub mod catalog;
 pub mod control;
 pub mod error;
 pub mod observer;

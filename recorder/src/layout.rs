@@ -2,8 +2,8 @@
 //! beside every log (`NAME-seedN.layout.json`). Foxglove: open the log, then Layouts → Import
 //! from file.
 //!
-//! It fits the run's team size and law, from the scenario alone (the log's `scenario`
-//! metadata):
+//! It fits the run's team size and law, from the scenario and the run's [`Laws`] (the log's
+//! `scenario` and `laws` metadata):
 //!
 //! - a 3D view framed on the arena (the leader's path and every car's start), with the cars
 //!   coloured by health, their trails, the path and the marks where faults began (`/scene`,
@@ -11,8 +11,9 @@
 //! - the followers' position errors;
 //! - each faulted car's fault estimate beside the fault its actuators delivered;
 //! - δ on every faded link (up to [`MAX_SERIES`]);
-//! - the law's key internals: DFTFC health and residual, FTCC sliding surfaces s (SMC or
-//!   ITSM), AFTCC s and σ, the formation law's consensus error;
+//! - the followers' law's internals, one plot per [`crate::laws::InternalsPlot`] of it (the
+//!   agents' catalogue chooses them: DFTFC health and residual, FTCC sliding surfaces, AFTCC s
+//!   and σ, the formation law's consensus error), for the faulted cars, else every follower;
 //! - the event log.
 //!
 //! Every plot reads `/plot`, the decimated copy of the per-tick topics ([`crate::topics::PlotMsg`]):
@@ -29,14 +30,15 @@ use plant::bus::{LEADER, VehicleId, vehicle_name};
 use plant::scenario::{ActuatorChannel, Scenario};
 use serde_json::{Value, json};
 
+use crate::laws::Laws;
 use crate::scene::path_point;
 use crate::topics;
 
 /// Most series in one plot: more is a legend, not a plot.
 pub const MAX_SERIES: usize = 16;
 
-/// The layout for a run of `s`, as Foxglove imports it.
-pub fn layout(s: &Scenario) -> Value {
+/// The layout for a run of `s` whose agents run `laws`, as Foxglove imports it.
+pub fn layout(s: &Scenario, laws: &Laws) -> Value {
     let followers: Vec<VehicleId> = s.followers.iter().map(|f| f.id).collect();
     let mut config = serde_json::Map::new();
     config.insert("3D!fleet".into(), scene_panel(s));
@@ -124,12 +126,12 @@ pub fn layout(s: &Scenario) -> Value {
             f.into_iter().collect()
         }
     };
-    for (i, (title, keys)) in internals(&s.control.law).into_iter().enumerate() {
-        let per_car = keys.len();
+    for (i, p) in laws.plots(&s.control.law).iter().enumerate() {
+        let per_car = p.series.len();
         let all: Vec<Value> = watched
             .iter()
             .flat_map(|&id| {
-                keys.iter().map(move |(field, label)| {
+                p.series.iter().map(move |(field, label)| {
                     series(&car(id, field), &format!("{} {label}", vehicle_name(id)))
                 })
             })
@@ -141,7 +143,7 @@ pub fn layout(s: &Scenario) -> Value {
             .collect();
         plots.push((
             format!("Plot!internals{i}"),
-            plot(&titled(title, total, shown.len()), shown),
+            plot(&titled(&p.title, total, shown.len()), shown),
         ));
     }
 
@@ -178,15 +180,6 @@ pub fn faded_links(s: &Scenario) -> Vec<(VehicleId, VehicleId)> {
                     .iter()
                     .any(|f| f.from == from && f.to.is_none_or(|x| x == to))
         })
-        .collect()
-}
-
-/// The diagnostic keys of `law` that its layout plots, and so that `/plot` carries.
-pub fn plotted_diagnostics(law: &str) -> Vec<&'static str> {
-    internals(law)
-        .into_iter()
-        .flat_map(|(_, fields)| fields)
-        .filter_map(|(field, _)| field.strip_prefix("diag."))
         .collect()
 }
 
@@ -238,43 +231,6 @@ fn stack(ids: &[String]) -> Value {
             "direction": "column",
             "splitPercentage": 100.0 / ids.len() as f64,
         }),
-    }
-}
-
-/// The plots of a law's internals: (title, [(field of a `/plot` car, label)]).
-fn internals(law: &str) -> Vec<(&'static str, Vec<(&'static str, &'static str)>)> {
-    use agents::control::{aftcc, dftfc, formation, ftcc_itsm, ftcc_smc};
-    match law {
-        dftfc::NAME => vec![
-            (
-                "DFTFC health (1 healthy, 0 excluded)",
-                vec![("health", "health")],
-            ),
-            ("DFTFC residual r (eq. 3.23)", vec![("diag.residual", "r")]),
-        ],
-        ftcc_smc::NAME => vec![(
-            "FTCC sliding surfaces s = e2 + C e1",
-            vec![("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
-        )],
-        ftcc_itsm::NAME => vec![(
-            "FTCC integral terminal sliding surfaces s (eq. 4.33)",
-            vec![("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
-        )],
-        aftcc::NAME => vec![
-            (
-                "AFTCC sliding surfaces s (eq. 5.13)",
-                vec![("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
-            ),
-            (
-                "AFTCC adaptive gains σ (eq. 5.17)",
-                vec![("diag.sigma_v", "σ drive"), ("diag.sigma_w", "σ steering")],
-            ),
-        ],
-        formation::NAME => vec![(
-            "Consensus error c [m]",
-            vec![("diag.cons_along", "along"), ("diag.cons_cross", "across")],
-        )],
-        _ => Vec::new(),
     }
 }
 
@@ -403,9 +359,26 @@ mod tests {
 
     #[test]
     fn every_panel_is_placed_once() {
+        use crate::laws::{InternalsPlot, Law};
         let text = include_str!("../../scenarios/ch5-figure8.toml");
         let s = Scenario::parse(text, std::path::Path::new("ch5-figure8.toml")).unwrap();
-        let v = layout(&s);
+        let plot = |title: &str, field: &str| InternalsPlot {
+            title: title.into(),
+            series: vec![(field.into(), "label".into())],
+        };
+        let law = Law {
+            diagnostics: vec!["s_v".into()],
+            plots: vec![plot("s", "diag.s_v"), plot("health", "health")],
+        };
+        let laws = Laws {
+            agents: s
+                .vehicle_ids()
+                .into_iter()
+                .map(|id| (id, s.control.law.clone()))
+                .collect(),
+            laws: [(s.control.law.clone(), law)].into(),
+        };
+        let v = layout(&s, &laws);
         let mut placed = Vec::new();
         leaves(&v["layout"], &mut placed);
         let mut want = panels(&v);

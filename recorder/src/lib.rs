@@ -10,9 +10,15 @@
 //! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
 //!   ([`topics`], protobuf per [`proto`]) and, for the eye, a 3D scene and frame tree
 //!   ([`scene`], [`foxglove`]).
+//! - [`laws::Laws`] is what the recorder knows of the controllers: which law each agent runs,
+//!   each law's diagnostic names and the plots of its internals. The recorder does not depend on
+//!   the agents: the process that starts it (`fleet recorder`, in the root crate, which builds
+//!   a [`laws::Laws`] from `agents::catalog`) hands it to [`process::run`]; the writer names the
+//!   diagnostics and fills `/plot` by it and stores it in the log's `laws` metadata, and what
+//!   reads a log later ([`report::laws_of`], `fleet layout LOG`) takes it from there.
 //! - [`layout::layout`] is the Foxglove layout made for a run (`fleet layout`, and beside every
 //!   log `fleet run` writes): 3D, errors, fault estimates beside the injected faults, δ, the
-//!   law's internals and the events, fitted to the team and the law.
+//!   law's internals and the events, fitted to the team and the run's laws.
 //! - [`recover::recover`] rewrites the log of a recorder that died mid-run (a truncated file)
 //!   as a finished one, keeping every complete chunk.
 //! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
@@ -32,6 +38,7 @@
 
 pub mod error;
 pub mod foxglove;
+pub mod laws;
 pub mod layout;
 pub mod process;
 pub mod proto;

@@ -42,6 +42,7 @@ use plant::bus::{
 use plant::scenario::{CrashProcess, Scenario};
 
 use crate::error::Error;
+use crate::laws::Laws;
 use crate::writer::{End, LogWriter, Losses, Summary, TickData};
 
 /// Sleep between drains that brought nothing.
@@ -467,12 +468,12 @@ impl Subs {
     }
 }
 
-/// Record the run `prefix` of `scenario` into the MCAP file `out`.
+/// Record the run `prefix` of `scenario`, whose agents run `laws`, into the MCAP file `out`.
 ///
 /// Opens the bus and creates the subscribers first thing (the plant waits for them before its
 /// first tick), then records until the run ends (see the module documentation). However it
 /// ends, the file is finished and valid; a bus failure is returned after finishing it.
-pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Error> {
+pub fn run(prefix: &str, scenario: &Scenario, laws: &Laws, out: &Path) -> Result<Summary, Error> {
     let bus = Bus::open(prefix, "recorder", scenario.n_followers() + 1)?;
     let ports = bus.ports()?;
     let subs = Subs {
@@ -483,7 +484,7 @@ pub fn run(prefix: &str, scenario: &Scenario, out: &Path) -> Result<Summary, Err
         assignment: Ports::subscriber(&ports.assignment, RECORDER_BUFFER, "formation/assignment")?,
         agents_per_tick: scenario.n_followers() + 1,
     };
-    let mut writer = LogWriter::create(out, scenario)?;
+    let mut writer = LogWriter::create(out, scenario, laws)?;
     let mut c = Collector::for_scenario(scenario);
     let crash = CrashSchedule::new(scenario, CrashProcess::Recorder, None);
     // How the plant ended, when it ended before its last tick without its `end` event.

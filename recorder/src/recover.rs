@@ -473,7 +473,7 @@ mod tests {
     fn finished_log(path: &Path, s: &Scenario) {
         use crate::writer::{End, LogWriter, Losses, TickData};
         use plant::bus::{AgentOutput, TruthState, truth_flags};
-        let mut w = LogWriter::create(path, s).unwrap();
+        let mut w = LogWriter::create(path, s, &crate::laws::Laws::default()).unwrap();
         for k in 0..s.ticks() {
             let truth: Vec<TruthState> = (0..2)
                 .map(|i| TruthState {

@@ -42,6 +42,7 @@ use plant::scenario::{FaultKind, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
+use crate::laws::{Laws, META_LAWS};
 use crate::proto;
 use crate::topics::{
     AssignmentMsg, DiagnosticsMsg, EventMsg, Layout, LinkMsg, ReferenceMsg, StateMsg, Topic,
@@ -173,6 +174,19 @@ fn scenario_in(
 pub fn scenario_of(path: &Path) -> Result<Scenario, Error> {
     let bytes = std::fs::read(path).map_err(Error::io(path))?;
     scenario_in(&metadata(&bytes, path)?, path)
+}
+
+/// The laws a log's agents ran (its `laws` metadata); `None` for a log written before the
+/// recorder stored them.
+pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
+    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    let metas = metadata(&bytes, path)?;
+    let Some(json) = metas.get(META_LAWS).and_then(|m| m.get("json")) else {
+        return Ok(None);
+    };
+    serde_json::from_str(json)
+        .map(Some)
+        .map_err(|e| Error::format(path, format!("metadata `{META_LAWS}`: {e}")))
 }
 
 impl Log {

@@ -130,23 +130,14 @@ impl<'a> Topic<'a> {
     }
 }
 
-/// Names of the entries of [`plant::bus::AgentOutput::diag`] for a control law (a law's
-/// `name()`, see [`crate::writer::law_of`]): the agents crate's own list, empty for a law it
-/// does not know.
-pub fn diag_names(law: &str) -> &'static [&'static str] {
-    agents::control::diagnostic_names(law)
-}
-
-/// The keys of a diagnostics message for `law`, one per entry of `diag` (all [`plant::bus::MAX_DIAG`]):
-/// the law's names, `d<i>` past their end, `diag_<name>` where a name would clash with a fixed
-/// field or an earlier name.
-pub fn diag_keys(law: &str) -> Vec<String> {
-    let names = diag_names(law);
+/// The keys of a diagnostics message for a law whose diagnostics are `names`
+/// ([`crate::laws::Laws::diagnostic_names`]), one per entry of `diag` (all
+/// [`plant::bus::MAX_DIAG`]): the law's names, `d<i>` past their end, `diag_<name>` where a name
+/// would clash with a fixed field or an earlier name.
+pub fn diag_keys(names: &[String]) -> Vec<String> {
     let mut keys: Vec<String> = Vec::with_capacity(plant::bus::MAX_DIAG);
     for i in 0..plant::bus::MAX_DIAG {
-        let base = names
-            .get(i)
-            .map_or_else(|| format!("d{i}"), |s| (*s).to_string());
+        let base = names.get(i).map_or_else(|| format!("d{i}"), Clone::clone);
         let mut key = base.clone();
         if DIAG_FIXED.contains(&key.as_str()) || keys.contains(&key) {
             key = format!("diag_{base}");
@@ -735,7 +726,7 @@ pub struct PlotCar {
     /// cars with a fault scheduled only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fault: Option<Inputs>,
-    /// The law's internals that its layout plots (`crate::layout::plotted_diagnostics`; all of
+    /// The law's internals that its layout plots (`crate::laws::Laws::plotted_diagnostics`; all of
     /// them are in `/agents/<id>/diagnostics`).
     pub diag: std::collections::BTreeMap<String, f64>,
 }
@@ -934,7 +925,9 @@ mod tests {
 
     #[test]
     fn diag_keys_are_unique_and_avoid_fixed_fields() {
-        let keys = diag_keys("formation");
+        let names: Vec<String> = ["health", "s_v", "s_v", "d3"].map(String::from).to_vec();
+        let keys = diag_keys(&names);
+        assert_eq!(&keys[..4], ["diag_health", "s_v", "diag_s_v", "d3"]);
         assert_eq!(keys.len(), plant::bus::MAX_DIAG);
         let set: std::collections::BTreeSet<_> = keys.iter().collect();
         assert_eq!(set.len(), keys.len());

@@ -13,6 +13,7 @@
 //!
 //! - `scenario`: `json` → the resolved scenario, as serde_json writes it;
 //! - `run`: `scenario` (name), `seed`, `duration_s`, `ticks`, `control_period_s`;
+//! - `laws` ([`crate::laws::META_LAWS`]): `json` → the run's [`crate::laws::Laws`];
 //! - `recording` (written by [`LogWriter::finish`]): how the recording ended and what it lost
 //!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `link_gaps`, `incomplete_buckets`,
 //!   `late_samples`, `out_of_range`).
@@ -33,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::foxglove::{self, Timestamp};
+use crate::laws::{Laws, META_LAWS};
 use crate::proto;
 use crate::scene::{Mark, SceneBuilder};
 use crate::topics::{
@@ -182,8 +184,9 @@ struct VehicleChannels {
 pub struct LogWriter<W: Write + Seek> {
     mcap: mcap::Writer<W>,
     path: PathBuf,
+    /// `control.law`: what an agent runs that the run's laws do not name.
     law: String,
-    leader_law: String,
+    laws: Laws,
     period_ns: u64,
     every: u64,
     scene_every: u64,
@@ -227,9 +230,14 @@ pub struct LogWriter<W: Write + Seek> {
 
 impl LogWriter<BufWriter<File>> {
     /// Create (truncate) the file at `path` and write the log's header, metadata and channels.
-    pub fn create(path: &Path, scenario: &Scenario) -> Result<Self, Error> {
+    pub fn create(path: &Path, scenario: &Scenario, laws: &Laws) -> Result<Self, Error> {
         let file = File::create(path).map_err(Error::io(path))?;
-        Self::new(BufWriter::with_capacity(1 << 20, file), scenario, path)
+        Self::new(
+            BufWriter::with_capacity(1 << 20, file),
+            scenario,
+            laws,
+            path,
+        )
     }
 }
 
@@ -239,18 +247,6 @@ pub fn simulated(s: &Scenario, id: VehicleId) -> bool {
         s.leader.kind == LeaderKind::Car
     } else {
         s.follower(id).is_some()
-    }
-}
-
-/// The name of the control law agent `id` runs, which keys [`topics::diag_names`]: as
-/// `agents::control::build` chooses it, the virtual leader's own law for a virtual leader, the
-/// formation law (tracking the path with a zero offset) for a `car` leader, `control.law` for a
-/// follower.
-pub fn law_of(s: &Scenario, id: VehicleId) -> &str {
-    match (id == LEADER, s.leader.kind) {
-        (true, LeaderKind::Virtual) => agents::control::leader::NAME,
-        (true, LeaderKind::Car) => agents::control::formation::NAME,
-        (false, _) => &s.control.law,
     }
 }
 
@@ -307,8 +303,9 @@ pub fn event_source_name(e: &Event) -> String {
 }
 
 impl<W: Write + Seek> LogWriter<W> {
-    /// Start a log on `w` for `scenario`; `path` only names the file in errors.
-    pub fn new(w: W, scenario: &Scenario, path: &Path) -> Result<Self, Error> {
+    /// Start a log on `w` for `scenario`, whose agents run `laws`; `path` only names the file in
+    /// errors.
+    pub fn new(w: W, scenario: &Scenario, laws: &Laws, path: &Path) -> Result<Self, Error> {
         let opts = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             // Level 1: the recorder must keep up with 20 000 ticks/s on two cores; higher levels
@@ -332,6 +329,8 @@ impl<W: Write + Seek> LogWriter<W> {
         let m = Error::mcap(path);
         let scenario_json = serde_json::to_string(scenario)
             .map_err(|e| Error::format(path, format!("scenario as JSON: {e}")))?;
+        let laws_json = serde_json::to_string(laws)
+            .map_err(|e| Error::format(path, format!("laws as JSON: {e}")))?;
         let meta = |name: &str, pairs: &[(&str, String)]| Metadata {
             name: name.into(),
             metadata: pairs
@@ -355,6 +354,7 @@ impl<W: Write + Seek> LogWriter<W> {
         let res = (|| {
             mcap.write_metadata(&meta(META_SCENARIO, &[("json", scenario_json)]))?;
             mcap.write_metadata(&run)?;
+            mcap.write_metadata(&meta(META_LAWS, &[("json", laws_json)]))?;
             Ok::<_, mcap::McapError>(())
         })();
         res.map_err(m)?;
@@ -363,7 +363,7 @@ impl<W: Write + Seek> LogWriter<W> {
             mcap,
             path: path.into(),
             law: scenario.control.law.clone(),
-            leader_law: law_of(scenario, LEADER).to_string(),
+            laws: laws.clone(),
             period_ns: period_nanos(scenario),
             every: scenario.record.every_ticks.max(1),
             scene_every: ticks_between(scenario, scenario.record.scene_hz),
@@ -409,7 +409,7 @@ impl<W: Write + Seek> LogWriter<W> {
         // diagnostics and error (cars); the links in the scenario's order; events; assignments; scene.
         let ids = scenario.vehicle_ids();
         for &id in &ids {
-            w.vehicle(id, Some(law_of(scenario, id)), simulated(scenario, id))?;
+            w.vehicle(id, simulated(scenario, id))?;
         }
         for (from, to) in scenario.links() {
             w.link_channel(from, to)?;
@@ -425,9 +425,17 @@ impl<W: Write + Seek> LogWriter<W> {
         w.path_channel = w.channel(scene, topics::SCENE_PATH, BTreeMap::new())?;
         w.marks_channel = w.channel(scene, topics::SCENE_MARKS, BTreeMap::new())?;
         let mut keys: Vec<String> = Vec::new();
-        for law in [w.leader_law.clone(), w.law.clone()] {
-            let all = topics::diag_keys(&law);
-            let plotted: Vec<(usize, String)> = crate::layout::plotted_diagnostics(&law)
+        // The leader's law first, then the followers': the order of the keys in `/plot`'s schema.
+        let mut run_laws: Vec<String> = vec![w.law_for(LEADER).to_string(), w.law.clone()];
+        run_laws.extend(laws.agents.values().cloned());
+        run_laws.dedup();
+        for law in run_laws {
+            if w.plot_keys.contains_key(&law) {
+                continue;
+            }
+            let all = topics::diag_keys(laws.diagnostic_names(&law));
+            let plotted: Vec<(usize, String)> = laws
+                .plotted_diagnostics(&law)
                 .into_iter()
                 .filter_map(|k| all.iter().position(|a| a == k).map(|i| (i, k.to_string())))
                 .collect();
@@ -446,6 +454,11 @@ impl<W: Write + Seek> LogWriter<W> {
         )?;
         w.tf_channel = w.channel(tf, topics::TF, BTreeMap::new())?;
         Ok(w)
+    }
+
+    /// The law agent `id` runs: as the run's laws say, else `control.law`.
+    fn law_for(&self, id: VehicleId) -> &str {
+        self.laws.law_of(id).unwrap_or(&self.law)
     }
 
     fn schema(&mut self, name: &str, text: &str) -> Result<u16, Error> {
@@ -485,12 +498,7 @@ impl<W: Write + Seek> LogWriter<W> {
 
     /// The channels of vehicle `id`, registering them on first use (a vehicle the scenario did
     /// not announce gets its channels when its first message arrives).
-    fn vehicle(
-        &mut self,
-        id: VehicleId,
-        law: Option<&str>,
-        car: bool,
-    ) -> Result<VehicleChannels, Error> {
+    fn vehicle(&mut self, id: VehicleId, car: bool) -> Result<VehicleChannels, Error> {
         if let Some(v) = self.vehicles.get(&id).copied() {
             if car && v.state.is_none() {
                 let name = vehicle_name(id);
@@ -511,11 +519,7 @@ impl<W: Write + Seek> LogWriter<W> {
             return Ok(v);
         }
         let name = vehicle_name(id);
-        let law = match law {
-            Some(l) => l.to_string(),
-            None if id == LEADER => self.leader_law.clone(),
-            None => self.law.clone(),
-        };
+        let law = self.law_for(id).to_string();
         let state = if car {
             Some(self.channel(self.schema_state, &topics::state(&name), BTreeMap::new())?)
         } else {
@@ -526,7 +530,7 @@ impl<W: Write + Seek> LogWriter<W> {
             &topics::reference(&name),
             BTreeMap::new(),
         )?;
-        let keys = topics::diag_keys(&law);
+        let keys = topics::diag_keys(self.laws.diagnostic_names(&law));
         let schema = match self.diag_schemas.get(&law) {
             Some(&s) => s,
             None => {
@@ -651,7 +655,7 @@ impl<W: Write + Seek> LogWriter<W> {
                 .collect();
             cars.sort_by_key(|s| s.vehicle);
             for s in &cars {
-                let ch = self.vehicle(s.vehicle, None, true)?;
+                let ch = self.vehicle(s.vehicle, true)?;
                 let msg = StateMsg {
                     t: d.t,
                     x: s.x,
@@ -674,7 +678,7 @@ impl<W: Write + Seek> LogWriter<W> {
             agents.sort_by_key(|a| a.vehicle);
             for a in agents {
                 let car = cars.iter().find(|s| s.vehicle == a.vehicle);
-                let ch = self.vehicle(a.vehicle, None, car.is_some())?;
+                let ch = self.vehicle(a.vehicle, car.is_some())?;
                 let [x, y, heading] = a.reference;
                 let reference = ReferenceMsg {
                     t: d.t,
@@ -763,11 +767,7 @@ impl<W: Write + Seek> LogWriter<W> {
                     .iter()
                     .find(|s| s.vehicle == a.vehicle && s.flags & truth_flags::SIMULATED != 0);
                 let [rx, ry, _] = a.reference;
-                let law = if a.vehicle == LEADER {
-                    &self.leader_law
-                } else {
-                    &self.law
-                };
+                let law = self.law_for(a.vehicle);
                 let n = (a.n_diag as usize).min(a.diag.len());
                 let diag = self
                     .plot_keys

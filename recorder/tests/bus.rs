@@ -177,7 +177,9 @@ fn record(name: &str, upto: u64) -> (recorder::Summary, Log, Duration) {
     let started = Instant::now();
     let rec = {
         let (prefix, s, out) = (prefix.clone(), s.clone(), out.clone());
-        std::thread::spawn(move || recorder::run(&prefix, &s, &out))
+        std::thread::spawn(move || {
+            recorder::run(&prefix, &s, &recorder::laws::Laws::default(), &out)
+        })
     };
     fake_fleet(&prefix, &s, upto);
     let summary = rec.join().unwrap().unwrap();

@@ -12,6 +12,7 @@ use plant::bus::{
     truth_flags,
 };
 use plant::scenario::Scenario;
+use recorder::laws::{InternalsPlot, Law, Laws};
 use recorder::process::Collector;
 use recorder::report::{Log, Report, VehicleRole};
 use recorder::writer::{End, LogWriter, Losses, TickData};
@@ -234,9 +235,37 @@ fn assignments() -> Vec<Assignment> {
         .to_vec()
 }
 
+/// The laws of the synthetic run, as `fleet recorder` would describe them (names made up: the
+/// recorder takes whatever it is given).
+fn laws(s: &Scenario) -> Laws {
+    let names = |n: &[&str]| n.iter().map(|x| (*x).to_string()).collect();
+    let law = |diagnostics| Law {
+        diagnostics,
+        plots: vec![InternalsPlot {
+            title: "consensus".into(),
+            series: vec![("diag.err_along".into(), "along".into())],
+        }],
+    };
+    Laws {
+        agents: s
+            .vehicle_ids()
+            .into_iter()
+            .map(|id| (id, if id == 0 { "leader" } else { "formation" }.to_string()))
+            .collect(),
+        laws: [
+            ("leader".to_string(), law(names(&["x_ref", "y_ref"]))),
+            (
+                "formation".to_string(),
+                law(names(&["err_along", "err_cross", "err_heading"])),
+            ),
+        ]
+        .into(),
+    }
+}
+
 /// Write the synthetic run straight through the writer.
 fn write_direct(s: &Scenario) -> Vec<u8> {
-    let mut w = LogWriter::new(Cursor::new(Vec::new()), s, Path::new("memory")).unwrap();
+    let mut w = LogWriter::new(Cursor::new(Vec::new()), s, &laws(s), Path::new("memory")).unwrap();
     let evs = events();
     for d in ticks(s) {
         w.write_tick(&TickData {
@@ -267,7 +296,7 @@ fn write_direct(s: &Scenario) -> Vec<u8> {
 
 /// Feed the synthetic run through the recorder's collector, samples arriving in `order`.
 fn write_collected(s: &Scenario, reverse_arrival: bool) -> Vec<u8> {
-    let mut w = LogWriter::new(Cursor::new(Vec::new()), s, Path::new("memory")).unwrap();
+    let mut w = LogWriter::new(Cursor::new(Vec::new()), s, &laws(s), Path::new("memory")).unwrap();
     let mut c = Collector::for_scenario(s);
     let mut data = ticks(s);
     let mut evs = events();
@@ -483,8 +512,14 @@ fn report_from_synthetic_log() {
     eprintln!("{table}");
 
     // Diagnostics keep the agent's entries under the law's names (n_diag = 3 of them).
-    let keys = recorder::topics::diag_keys("formation");
-    assert_eq!(keys[0], agents::control::diagnostic_names("formation")[0]);
+    let laws = laws(&log.scenario);
+    let keys = recorder::topics::diag_keys(laws.diagnostic_names("formation"));
+    assert_eq!(keys[0], "err_along");
+    assert_eq!(
+        recorder::report::laws_of(&path).unwrap(),
+        Some(laws.clone()),
+        "kept in the log"
+    );
     let d = &log.diagnostics["2"][3].data;
     assert_eq!((d.health, d.slot), (0.5, 1));
     let values: Vec<(&str, f64)> = d.values.iter().map(|(k, v)| (k.as_str(), *v)).collect();
@@ -495,7 +530,7 @@ fn report_from_synthetic_log() {
     ];
     want.sort_by(|a, b| a.0.cmp(b.0));
     assert_eq!(values, want, "read back sorted by key");
-    let leader_keys = recorder::topics::diag_keys("leader");
+    let leader_keys = recorder::topics::diag_keys(laws.diagnostic_names("leader"));
     assert_eq!(log.diagnostics["L"][0].data.get(&leader_keys[0]), Some(0.0));
     // Links: the faded one shows δ.
     let l = &log.links["2_1"][0].data;

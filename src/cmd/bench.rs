@@ -157,7 +157,7 @@ pub fn execute(a: Args) -> Result<i32> {
 /// (every topic, every tick): with the plain in-process rate, the recorder's own cost per tick,
 /// measured on one thread without the bus.
 fn inprocess_with_log(s: &Scenario, out: &std::path::Path) -> Result<f64> {
-    let mut w = recorder::LogWriter::create(out, s)?;
+    let mut w = recorder::LogWriter::create(out, s, &crate::laws::of(s))?;
     let mut failed = None;
     let t0 = Instant::now();
     fleet::inprocess::simulate(s, |v| {

@@ -1,8 +1,10 @@
 //! `fleet layout LOG.mcap [--out F.json]`: a Foxglove layout made for one run.
 //!
 //! The layout fits the run's team size and law (`recorder::layout` says what it shows); it is
-//! built from the scenario the log holds, so it fits any fleet log, old or new. `fleet run`
-//! writes the same file beside every log.
+//! built from the scenario and the laws the log holds (its `scenario` and `laws` metadata), so
+//! it fits any fleet log. A log written before the recorder stored its laws gets a layout
+//! without the law's internals, and a note says so. `fleet run` writes the same file beside
+//! every log.
 
 use std::path::{Path, PathBuf};
 
@@ -23,9 +25,13 @@ pub fn path_for(log: &Path) -> PathBuf {
     log.with_extension("layout.json")
 }
 
-/// Write the layout of a run of `scenario` to `out`.
-pub fn write(scenario: &plant::scenario::Scenario, out: &Path) -> anyhow::Result<()> {
-    let text = serde_json::to_string_pretty(&recorder::layout::layout(scenario))?;
+/// Write the layout of a run of `scenario` whose agents ran `laws` to `out`.
+pub fn write(
+    scenario: &plant::scenario::Scenario,
+    laws: &recorder::laws::Laws,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(&recorder::layout::layout(scenario, laws))?;
     std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))
 }
 
@@ -33,10 +39,17 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     if !a.log.exists() {
         return Err(crate::cmd::InputError(format!("{}: no such file", a.log.display())).into());
     }
-    let scenario =
-        recorder::report::scenario_of(&a.log).map_err(|e| crate::cmd::InputError(e.to_string()))?;
+    let input = |e: recorder::Error| crate::cmd::InputError(e.to_string());
+    let scenario = recorder::report::scenario_of(&a.log).map_err(input)?;
+    let laws = recorder::report::laws_of(&a.log).map_err(input)?;
+    if laws.is_none() {
+        eprintln!(
+            "fleet: note: {} holds no `laws` metadata (written before the recorder stored them): the layout has no plots of the law's internals",
+            a.log.display()
+        );
+    }
     let out = a.out.clone().unwrap_or_else(|| path_for(&a.log));
-    write(&scenario, &out)?;
+    write(&scenario, &laws.unwrap_or_default(), &out)?;
     println!(
         "{}: layout for {} ({} followers, law {}) written to {}",
         a.log.display(),

@@ -79,7 +79,7 @@ pub fn channel(a: CommonArgs) -> Result<i32> {
 
 pub fn recorder(a: RecorderArgs) -> Result<i32> {
     let s = read(&a.common.scenario)?;
-    recorder::run(&a.common.prefix, &s, &a.out)?;
+    recorder::run(&a.common.prefix, &s, &crate::laws::of(&s), &a.out)?;
     Ok(0)
 }
 

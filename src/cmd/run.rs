@@ -74,7 +74,7 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }
     let layout = crate::cmd::layout::path_for(&out);
-    crate::cmd::layout::write(&scenario, &layout)?;
+    crate::cmd::layout::write(&scenario, &crate::laws::of(&scenario), &layout)?;
     let report = recorder::report::report(&out)?;
     let verdict = scenario
         .expect
