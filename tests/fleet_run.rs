@@ -100,6 +100,7 @@ fn default_run_is_a_fleet_of_processes_with_a_valid_log() {
         "scenario",
         "seed",
         "duration_s",
+        "settle_s",
         "ticks",
         "vehicles",
         "min_separation_m",
@@ -120,6 +121,7 @@ fn default_run_is_a_fleet_of_processes_with_a_valid_log() {
             "rms_error_m",
             "max_error_m",
             "final_error_m",
+            "max_error_whole_run_m",
         ] {
             assert!(v.get(key).is_some(), "vehicle entry lacks {key}: {v}");
         }

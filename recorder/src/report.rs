@@ -9,8 +9,9 @@
 //! - **Position error** of a simulated car at log time τ: the distance between its true (x, y)
 //!   on `/plant/vehicles/<id>/state` and its agent's (x, y) on `/agents/<id>/reference` at the
 //!   same log time (only ticks where both were written count).
-//! - **rms_error_m**, **max_error_m**: over t ∈ [`expect.settle_s`, end]; **final_error_m**: the
-//!   last sample.
+//! - **rms_error_m**, **max_error_m**: over t ∈ [`expect.settle_s`, end], the window the report
+//!   names (`settle_s` in the JSON, the line above the table); **max_error_whole_run_m**: the
+//!   largest over the whole run, the start included; **final_error_m**: the last sample.
 //! - **min_separation_m**: the smallest distance between the (x, y) of two simulated cars at
 //!   the same log time, over all pairs and the whole run (`null` with fewer than two cars).
 //! - **Faults** come from `fault_onset` events (their kind as the plant names it in the event's
@@ -526,12 +527,14 @@ pub struct VehicleReport {
     pub excluded: bool,
     /// When, s.
     pub excluded_at_s: Option<f64>,
-    /// RMS position error after `expect.settle_s`, m.
+    /// RMS position error over [`Report::settle_s`, end], m.
     pub rms_error_m: Option<f64>,
-    /// Largest position error after `expect.settle_s`, m.
+    /// Largest position error over [`Report::settle_s`, end], m.
     pub max_error_m: Option<f64>,
     /// Position error at the end, m.
     pub final_error_m: Option<f64>,
+    /// Largest position error over the whole run, the start included, m.
+    pub max_error_whole_run_m: Option<f64>,
 }
 
 /// One injected fault in the report.
@@ -562,6 +565,9 @@ pub struct Report {
     pub seed: u64,
     /// Simulated duration, s.
     pub duration_s: f64,
+    /// Where the window of every vehicle's `rms_error_m` and `max_error_m` starts
+    /// (`expect.settle_s`): they cover t ∈ [settle_s, end], s.
+    pub settle_s: f64,
     /// Ticks recorded (the run's ticks if the recorder did not say).
     pub ticks: u64,
     /// Simulated cars, leader first.
@@ -603,6 +609,7 @@ impl Report {
                     rms_error_m: log.rms_error(&name, settle, f64::INFINITY),
                     max_error_m: log.max_error(&name, settle, f64::INFINITY),
                     final_error_m: log.final_error(&name),
+                    max_error_whole_run_m: log.max_error(&name, f64::NEG_INFINITY, f64::INFINITY),
                     id: name,
                 }
             })
@@ -675,6 +682,7 @@ impl Report {
             scenario: log.run.scenario.clone(),
             seed: log.run.seed,
             duration_s: log.run.duration_s,
+            settle_s: settle,
             ticks: log
                 .recording
                 .as_ref()
@@ -708,8 +716,13 @@ pub fn table(r: &Report) -> String {
     );
     let _ = writeln!(
         out,
-        "{:<8} {:<9} {:>10} {:>10} {:>10}  excluded",
-        "vehicle", "role", "rms [m]", "max [m]", "final [m]"
+        "position error: rms and max over t ∈ [{} s, end] (expect.settle_s); max all over the whole run",
+        r.settle_s
+    );
+    let _ = writeln!(
+        out,
+        "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  excluded",
+        "vehicle", "role", "rms [m]", "max [m]", "max all [m]", "final [m]"
     );
     for v in &r.vehicles {
         let role = match v.role {
@@ -721,11 +734,12 @@ pub fn table(r: &Report) -> String {
             .map_or_else(|| "no".into(), |t| format!("at {t:.3} s"));
         let _ = writeln!(
             out,
-            "{:<8} {:<9} {:>10} {:>10} {:>10}  {}",
+            "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  {}",
             v.id,
             role,
             opt(v.rms_error_m, "", 4),
             opt(v.max_error_m, "", 4),
+            opt(v.max_error_whole_run_m, "", 4),
             opt(v.final_error_m, "", 4),
             excl
         );

@@ -471,6 +471,7 @@ fn report_from_synthetic_log() {
     );
     close(v1.rms_error_m, rms1);
     close(v1.max_error_m, 0.1);
+    close(v1.max_error_whole_run_m, 0.3);
     close(v1.final_error_m, 0.0);
     assert!(v2.excluded);
     close(v2.excluded_at_s, 0.04);
@@ -489,12 +490,14 @@ fn report_from_synthetic_log() {
 
     // The report serializes to exactly the agreed fields.
     let v = serde_json::to_value(&r).unwrap();
+    assert_eq!(v["settle_s"], 0.02, "the window of rms and max is named");
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
-    assert_eq!(keys.len(), 9);
+    assert_eq!(keys.len(), 10);
     for k in [
         "scenario",
         "seed",
         "duration_s",
+        "settle_s",
         "ticks",
         "vehicles",
         "min_separation_m",
@@ -506,7 +509,9 @@ fn report_from_synthetic_log() {
     }
     let table = recorder::table(&r);
     assert!(
-        table.contains("synthetic") && table.contains("follower"),
+        table.contains("synthetic")
+            && table.contains("follower")
+            && table.contains("over t ∈ [0.02 s, end]"),
         "{table}"
     );
     eprintln!("{table}");
