@@ -4,8 +4,13 @@
 //! The per-tick topics (state, reference, diagnostics, error, links) carry protobuf (`protobuf`
 //! message encoding over a `protobuf` schema holding a `FileDescriptorSet`, see [`crate::proto`]);
 //! the rest carry JSON (`json` over `jsonschema`): Foxglove's own schemas for `/scene`, `/tf` and
-//! `/events`, the fleet's for events and assignments (see [`crate::topics`]). Log time and publish time are both simulation time in ns, t_k = k T_c
-//! for per-tick data and the event's own time for events.
+//! `/events`, the fleet's for events, assignments and `/plot` (see [`crate::topics`]). Log time
+//! and publish time are both simulation time in ns, t_k = k T_c for per-tick data and the
+//! event's own time for events.
+//!
+//! This module registers the channels and writes the per-tick topics, the scene and the
+//! metadata; `plot` builds and batches the `/plot` samples, `events` writes events and
+//! re-assignments, `recording` holds how a recording ended ([`End`], [`Losses`], [`Summary`]).
 //!
 //! Nothing from the wall clock, the machine or the process enters the file: the same inputs
 //! written in the same order give the same bytes (compression runs single-threaded for that
@@ -18,6 +23,10 @@
 //!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `link_gaps`, `incomplete_buckets`,
 //!   `late_samples`, `out_of_range`).
 
+mod events;
+mod plot;
+mod recording;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -26,20 +35,21 @@ use std::path::{Path, PathBuf};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 use plant::bus::{
-    AgentOutput, Assignment, Event, EventKind, LEADER, LinkSample, Role, TruthState, VehicleId,
-    truth_flags, vehicle_name,
+    AgentOutput, LEADER, LinkSample, TruthState, VehicleId, truth_flags, vehicle_name,
 };
-use plant::scenario::{ActuatorChannel, LeaderKind, Scenario};
-use serde::{Deserialize, Serialize};
+use plant::scenario::{LeaderKind, Scenario};
+use serde::Serialize;
 
 use crate::error::Error;
-use crate::foxglove::{self, Timestamp};
+use crate::foxglove;
 use crate::laws::{Laws, META_LAWS};
 use crate::proto;
-use crate::scene::{Mark, SceneBuilder};
+use crate::scene::SceneBuilder;
+
+pub use recording::{End, Losses, Summary};
+
 use crate::topics::{
-    self, AssignmentMsg, DiagnosticsMsg, ErrorMsg, EventMsg, Inputs, Kinematics, LinkMsg, PlotCar,
-    PlotLink, PlotMsg, ReferenceMsg, StateMsg, schema_name,
+    self, DiagnosticsMsg, ErrorMsg, Kinematics, LinkMsg, ReferenceMsg, StateMsg, schema_name,
 };
 
 /// Name of the metadata record holding the scenario.
@@ -48,10 +58,6 @@ pub const META_SCENARIO: &str = "scenario";
 pub const META_RUN: &str = "run";
 /// Name of the metadata record describing how the recording ended.
 pub const META_RECORDING: &str = "recording";
-
-/// "No vehicle / no channel" in an [`Event`] (`plant::bus::events::NONE`, not re-exported by
-/// `plant::bus`).
-const NONE: u32 = u32::MAX;
 
 /// Uncompressed chunk size per channel of the log, bytes. The writer holds one chunk index per
 /// chunk until the summary is written, with one message-index offset per channel (~35 bytes of
@@ -65,14 +71,6 @@ const CHUNK_BYTES_PER_CHANNEL: u64 = 512 << 10;
 /// buffer held, not the chunk: [`crate::recover`] reads the unfinished chunk's stream.
 const CHUNK_MIN: u64 = 4 << 20;
 const CHUNK_MAX: u64 = 64 << 20;
-
-/// `/plot` is written in chunks of its own, so that Foxglove, which reads a chunk only if it holds
-/// a topic it needs, fills a layout's plots without decompressing the whole log (a 60 s,
-/// 16-car log is ~1.5 GB of chunks). Its samples are held back and written as one chunk when
-/// this many bytes (~20 s at 16 followers) or this much simulated time have gathered (and at the end): each batch also
-/// closes the data chunk being written, one more chunk index (~4 KiB at 16 followers) per batch.
-const PLOT_BATCH_BYTES: usize = 2 << 20;
-const PLOT_BATCH_NS: u64 = 20_000_000_000;
 
 /// The chunk size for a log of `channels` channels.
 pub fn chunk_size(channels: usize) -> u64 {
@@ -93,82 +91,6 @@ pub struct TickData<'a> {
     pub agents: &'a [AgentOutput],
     /// The channel's links, in the channel's order.
     pub links: &'a [LinkSample],
-}
-
-/// How a recording ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum End {
-    /// Every tick of the run was written.
-    Complete,
-    /// SIGINT or SIGTERM arrived first.
-    Terminated,
-    /// The plant went away before the last tick.
-    PlantGone,
-    /// The bus failed; what had arrived was written.
-    BusError,
-}
-
-impl End {
-    /// snake_case name, as in the `recording` metadata.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Complete => "complete",
-            Self::Terminated => "terminated",
-            Self::PlantGone => "plant_gone",
-            Self::BusError => "bus_error",
-        }
-    }
-    /// The inverse of [`End::name`].
-    pub fn from_name(s: &str) -> Option<Self> {
-        [
-            Self::Complete,
-            Self::Terminated,
-            Self::PlantGone,
-            Self::BusError,
-        ]
-        .into_iter()
-        .find(|e| e.name() == s)
-    }
-}
-
-/// What a recording lost, by cause.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Losses {
-    /// Ticks missing between the link samples received (the channel's service overwrites the
-    /// oldest samples rather than block a dead agent's neighbours).
-    pub link_gaps: u64,
-    /// Ticks written with a part missing (truth, an agent's output or the links). An agent the
-    /// plant has called dead (`process_died`) owes no output from that tick on.
-    pub incomplete_buckets: u64,
-    /// Samples that arrived after their tick had been written (or twice), not written.
-    pub late_samples: u64,
-    /// Samples for ticks outside 0…ticks−1, not written (not counted as dropped).
-    pub out_of_range: u64,
-}
-
-impl Losses {
-    /// `link_gaps + incomplete_buckets + late_samples`.
-    pub fn dropped(&self) -> u64 {
-        self.link_gaps + self.incomplete_buckets + self.late_samples
-    }
-}
-
-/// What a finished recording holds.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// Messages written per topic.
-    pub messages: BTreeMap<String, u64>,
-    /// Ticks the run has.
-    pub ticks_expected: u64,
-    /// Ticks written (each with whatever of its data was there).
-    pub ticks_written: u64,
-    /// [`Losses::dropped`].
-    pub dropped: u64,
-    /// By cause.
-    pub losses: Losses,
-    /// How it ended.
-    pub end: End,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -259,15 +181,6 @@ fn period_nanos(s: &Scenario) -> u64 {
     ((s.timing.control_period_s * 1e9).round() as u64).max(1)
 }
 
-/// `x` to 6 significant digits: `/plot` is for the eye, and its JSON halves in size.
-fn sig6(x: f64) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return x;
-    }
-    let scale = 10f64.powi(5 - x.abs().log10().floor() as i32);
-    (x * scale).round() / scale
-}
-
 /// How many channels a log of this scenario has: four per vehicle at most, one per link, and
 /// the fixed topics.
 fn channel_count(s: &Scenario) -> usize {
@@ -278,28 +191,6 @@ fn channel_count(s: &Scenario) -> usize {
 /// (`/scene` and `/tf` at `record.scene_hz`, `/plot` at `record.plot_hz`, `/scene/path` at 1 Hz).
 pub fn ticks_between(s: &Scenario, hz: f64) -> u64 {
     ((1.0 / (hz * s.timing.control_period_s)).round() as u64).max(1)
-}
-
-fn name_of(v: u32) -> Option<String> {
-    (v != NONE).then(|| vehicle_name(v))
-}
-
-fn channel_name(c: u32) -> Option<String> {
-    match c {
-        0 => Some(ActuatorChannel::Drive.name().into()),
-        1 => Some(ActuatorChannel::Steering.name().into()),
-        NONE => None,
-        other => Some(format!("input {other}")),
-    }
-}
-
-/// The process an event came from, as foxglove.Log's `name`: `plant`, `agent 2`, `agent L`, …
-pub fn event_source_name(e: &Event) -> String {
-    let role = Role::from_u32(e.role);
-    match (role, e.source) {
-        (Role::Agent, s) if s != NONE => format!("agent {}", vehicle_name(s)),
-        _ => role.name().into(),
-    }
 }
 
 impl<W: Write + Seek> LogWriter<W> {
@@ -602,37 +493,6 @@ impl<W: Write + Seek> LogWriter<W> {
         header
     }
 
-    /// Hold back this tick's `/plot` sample; write the batch when it is full.
-    fn put_plot(&mut self, ns: u64, d: &TickData<'_>) -> Result<(), Error> {
-        let msg = self.plot(d);
-        let bytes = serde_json::to_vec(&msg)
-            .map_err(|e| Error::format(&self.path, format!("encoding /plot: {e}")))?;
-        let header = self.header(self.plot_channel, ns);
-        self.plot_batch_bytes += bytes.len();
-        self.plot_batch.push((header, bytes));
-        let first = self.plot_batch[0].0.log_time;
-        if self.plot_batch_bytes >= PLOT_BATCH_BYTES || ns >= first + PLOT_BATCH_NS {
-            self.flush_plot()?;
-        }
-        Ok(())
-    }
-
-    /// Write the held-back `/plot` samples as a chunk of their own.
-    fn flush_plot(&mut self) -> Result<(), Error> {
-        if self.plot_batch.is_empty() {
-            return Ok(());
-        }
-        let path = self.path.clone();
-        self.mcap.flush().map_err(Error::mcap(&path))?;
-        for (header, bytes) in self.plot_batch.drain(..) {
-            self.mcap
-                .write_to_known_channel(&header, &bytes)
-                .map_err(Error::mcap(&path))?;
-        }
-        self.plot_batch_bytes = 0;
-        self.mcap.flush().map_err(Error::mcap(&path))
-    }
-
     /// Write the buffer as one message.
     fn put_buf(&mut self, channel: u16, ns: u64) -> Result<(), Error> {
         let header = self.header(channel, ns);
@@ -741,132 +601,6 @@ impl<W: Write + Seek> LogWriter<W> {
             self.put(self.tf_channel, ns, &tf)?;
         }
         Ok(())
-    }
-
-    /// What the faults scheduled for car `s` do to its command at time t, τ − τ_N with τ the
-    /// faulty torque before gain mismatch and saturation (`plant::actuator::with_faults`, eq.
-    /// 4.28: −γ τ_N + ϑ); zero while its motors are off, which switches its faults off.
-    fn injected(&self, s: &TruthState, t: f64) -> Inputs {
-        let faults = self.faults.get(&s.vehicle).map_or(&[][..], Vec::as_slice);
-        if s.flags & truth_flags::MOTORS_ON == 0 || faults.is_empty() {
-            return Inputs::from([0.0, 0.0]);
-        }
-        let tau = plant::actuator::with_faults(s.tau_cmd, faults, t);
-        Inputs::from([sig6(tau[0] - s.tau_cmd[0]), sig6(tau[1] - s.tau_cmd[1])])
-    }
-
-    /// The `/plot` sample of a tick.
-    fn plot(&self, d: &TickData<'_>) -> PlotMsg {
-        let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
-        agents.sort_by_key(|a| a.vehicle);
-        let cars = agents
-            .into_iter()
-            .map(|a| {
-                let truth = d
-                    .truth
-                    .iter()
-                    .find(|s| s.vehicle == a.vehicle && s.flags & truth_flags::SIMULATED != 0);
-                let [rx, ry, _] = a.reference;
-                let law = self.law_for(a.vehicle);
-                let n = (a.n_diag as usize).min(a.diag.len());
-                let diag = self
-                    .plot_keys
-                    .get(law)
-                    .map(|keys| {
-                        keys.iter()
-                            .filter(|(i, _)| *i < n)
-                            .map(|(i, k)| (k.clone(), sig6(a.diag[*i])))
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                PlotCar {
-                    id: vehicle_name(a.vehicle),
-                    error: truth.map(|s| sig6((s.x - rx).hypot(s.y - ry))),
-                    health: sig6(a.state.health),
-                    fault_estimate: Inputs::from(a.state.fault_estimate.map(sig6)),
-                    fault: truth
-                        .filter(|s| self.faults.contains_key(&s.vehicle))
-                        .map(|s| self.injected(s, d.t)),
-                    diag,
-                }
-            })
-            .collect();
-        let links = d
-            .links
-            .iter()
-            .filter(|l| self.plot_links.contains(&(l.from, l.to)))
-            .map(|l| PlotLink {
-                link: format!("{}_{}", vehicle_name(l.from), vehicle_name(l.to)),
-                delta: sig6(l.delta),
-                delta_mean: l.delta_mean,
-            })
-            .collect();
-        PlotMsg {
-            t: d.t,
-            cars,
-            links,
-        }
-    }
-
-    /// Write one event to `/events` (foxglove.Log) and `/events/structured`, at the event's own
-    /// simulation time.
-    pub fn write_event(&mut self, e: &Event) -> Result<(), Error> {
-        let ns = if e.t.is_finite() && e.t >= 0.0 {
-            (e.t * 1e9).round() as u64
-        } else {
-            e.tick * self.period_ns
-        };
-        let level = if e.level <= 5 { e.level as u8 } else { 0 };
-        let log = foxglove::Log {
-            timestamp: Timestamp::from_nanos(ns),
-            level,
-            message: e.message().to_string(),
-            name: event_source_name(e),
-            file: String::new(),
-            line: 0,
-        };
-        self.put(self.events, ns, &log)?;
-        let role = Role::from_u32(e.role);
-        let msg = EventMsg {
-            t: e.t,
-            tick: e.tick,
-            kind: EventKind::from_u32(e.kind).name().into(),
-            role: role.name().into(),
-            source: if role == Role::Agent {
-                name_of(e.source)
-            } else {
-                None
-            },
-            vehicle: name_of(e.vehicle),
-            channel: channel_name(e.channel),
-            value: e.value,
-            message: e.message().to_string(),
-        };
-        self.put(self.events_structured, ns, &msg)?;
-        let mark = match EventKind::from_u32(e.kind) {
-            EventKind::FaultOnset => Some((Mark::Fault, "fault")),
-            EventKind::Excluded => Some((Mark::Excluded, "excluded")),
-            EventKind::ProcessDied if role == Role::Plant => Some((Mark::Excluded, "died")),
-            _ => None,
-        };
-        if let Some((kind, what)) = mark
-            && e.vehicle != NONE
-        {
-            let label = match channel_name(e.channel) {
-                Some(c) => format!("{} {what} ({c})", vehicle_name(e.vehicle)),
-                None => format!("{} {what}", vehicle_name(e.vehicle)),
-            };
-            if let Some(update) = self.scene.mark(ns, e.vehicle, kind, &label) {
-                self.put(self.marks_channel, ns, &update)?;
-            }
-        }
-        Ok(())
-    }
-
-    /// Write one re-assignment to `/formation/assignment`, at its tick's time.
-    pub fn write_assignment(&mut self, a: &Assignment) -> Result<(), Error> {
-        let ns = a.tick * self.period_ns;
-        self.put(self.assignment, ns, &AssignmentMsg::from(a))
     }
 
     /// Messages written so far, per topic (every registered topic, zero included).
