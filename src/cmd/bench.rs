@@ -8,7 +8,8 @@
 //!    the 10th percentile of its 1000-tick windows, i.e. the pace the fleet sustains 90 % of the
 //!    time.
 //! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
-//!    the price of the numerics alone.
+//!    the price of the numerics alone; and the same again writing the log through
+//!    `recorder::LogWriter` on one thread, the recorder's own cost per tick.
 //! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets — the plant and
 //!    the channel in this process, one agent process per vehicle (`fleet bench-agent`), no
 //!    recorder — the baseline iceoryx2 has to beat.

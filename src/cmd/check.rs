@@ -1,33 +1,19 @@
-//! `fleet check SCENARIO`: validate without running (no process, no shared memory), and say what
+//! `fleet check [SCENARIO] [--seed S] [--duration T] [--set KEY=VALUE]…`: validate without running (no process, no shared memory), and say what
 //! the run would inject: every fault, with the values `[[draws]]` resolved for the seed.
 
 use plant::Scenario;
 
-use crate::launch;
+use crate::cmd::scenario_args::OneRunArgs;
 
 /// Arguments of `fleet check`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A scenario file or a bundled scenario's name.
-    pub scenario: String,
-    /// Resolve the scenario's `[[draws]]` with this seed instead of its own.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Change one key of the scenario before it is checked, as `fleet run --set` does.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[command(flatten)]
+    pub run: OneRunArgs,
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    let overrides = launch::Overrides {
-        seed: a.seed,
-        set: crate::cmd::run::settings(&a.set)?,
-        ..Default::default()
-    };
-    let (scenario, warnings) = launch::load(&a.scenario, &overrides)?;
-    for w in &warnings {
-        eprintln!("fleet: warning: {w}");
-    }
+    let scenario = a.run.load(false)?;
     println!(
         "{}: ok — {} followers, {} links, {} ticks of {} s, law {}",
         scenario.name,

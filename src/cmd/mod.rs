@@ -1,4 +1,7 @@
-//! One file per subcommand; roles of a run are hidden subcommands.
+//! The command line: [`Cli`], one module per subcommand (`batch/` a directory of its own), the
+//! arguments `run`, `check` and `batch` share (`scenario_args`), and the process roles of a run
+//! as hidden subcommands (`roles`); [`execute`] dispatches and [`exit_code_of`] maps an error to
+//! the documented exit status.
 
 mod batch;
 mod bench;
@@ -9,6 +12,7 @@ mod recover;
 mod report;
 mod roles;
 pub mod run;
+mod scenario_args;
 mod scenarios;
 mod soak;
 mod sweep;

@@ -1,5 +1,7 @@
-//! The process roles of a run. Each reads the resolved scenario the launcher wrote and calls its
-//! crate's `run`.
+//! The process roles of a run (`fleet plant`, `fleet channel`, `fleet recorder`, `fleet agent`).
+//! Each reads the resolved scenario the launcher wrote and calls its crate's `run`; the
+//! recorder's also gets the run's laws from the agents' catalogue ([`crate::laws::of`]), which
+//! it cannot ask the agents for itself.
 
 use std::path::{Path, PathBuf};
 

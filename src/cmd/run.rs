@@ -1,34 +1,25 @@
-//! `fleet run [SCENARIO]`: run a scenario as real processes, print its report and the log's path.
+//! `fleet run [SCENARIO]`: run a scenario as real processes, write the Foxglove layout beside its
+//! log, and print its report (a table, or `--json`), its `[expect]` verdict and the log's path.
 
 use std::path::PathBuf;
 
-use crate::cmd::InputError;
-use crate::{bundled, launch};
+use crate::cmd::scenario_args::OneRunArgs;
+use crate::launch;
 
 /// Arguments of `fleet run`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A scenario file or a bundled scenario's name (default: the chapter 3 formation).
-    pub scenario: Option<String>,
+    #[command(flatten)]
+    pub run: OneRunArgs,
     /// Where to write the MCAP log (default: runs/<scenario>-seed<seed>.mcap).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Override the scenario's seed.
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Override the scenario's duration, s.
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Pace the fleet at wall-clock speed.
     #[arg(long)]
     pub realtime: bool,
     /// Run the chapter's nominal law: fault tolerance and fading compensation off.
     #[arg(long)]
     pub baseline: bool,
-    /// Change one key of the scenario before it is read: a dotted TOML path and a value,
-    /// e.g. `--set control.gains.k_c=[3,3]`, `--set fading.0.sigma=0.1` (docs/campaigns.md).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
@@ -38,20 +29,7 @@ pub struct Args {
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    let name = a
-        .scenario
-        .clone()
-        .unwrap_or_else(|| bundled::DEFAULT.to_string());
-    let o = launch::Overrides {
-        seed: a.seed,
-        duration_s: a.duration,
-        baseline: a.baseline,
-        set: settings(&a.set)?,
-    };
-    let (scenario, warnings) = launch::load(&name, &o)?;
-    for w in &warnings {
-        eprintln!("fleet: warning: {w}");
-    }
+    let scenario = a.run.load(a.baseline)?;
     let out = a.out.clone().unwrap_or_else(|| {
         let suffix = if scenario.control.baseline {
             "-baseline"
@@ -105,26 +83,6 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         );
     }
     Ok(0)
-}
-
-/// `--set` arguments of `fleet run` and `fleet check`: one value each (several are `fleet
-/// batch`'s).
-pub fn settings(args: &[String]) -> anyhow::Result<Vec<crate::overrides::Setting>> {
-    let specs = crate::overrides::parse_specs(args).map_err(InputError)?;
-    specs
-        .into_iter()
-        .map(|mut s| {
-            if s.values.len() != 1 {
-                return Err(InputError(format!(
-                    "--set {}: `fleet run` and `fleet check` take one value per key ({} given); `fleet batch` runs several",
-                    s.key,
-                    s.values.len()
-                ))
-                .into());
-            }
-            Ok(s.values.remove(0))
-        })
-        .collect()
 }
 
 /// The scenario's `[expect]` verdict after the table: `expect: pass`, or each failed criterion.

@@ -1,4 +1,4 @@
-//! `fleet batch SCENARIO --seeds N [--set KEY=V1,V2,…]… [--jobs J] --out DIR [--keep-logs]`: a
+//! `fleet batch [SCENARIO] --seeds N [--set KEY=V1,V2,…]… [--jobs J] --out DIR [--keep-logs]`: a
 //! campaign — the scenario over seeds × every combination of the `--set` values, each run a real
 //! fleet of processes, judged by the scenario's own `[expect]`, summarised per run and per
 //! combination (docs/campaigns.md).
@@ -40,15 +40,15 @@ use plan::{Job, product};
 use runner::{Row, Status, run_one};
 use summary::write_summary;
 
+use crate::cmd::scenario_args::ScenarioArgs;
 use crate::cmd::{ExitWith, InputError};
-use crate::overrides;
 use crate::signals;
 
 /// Arguments of `fleet batch`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A scenario file or a bundled scenario's name.
-    pub scenario: String,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
     /// Runs per combination: seeds `--first-seed` … `--first-seed` + N − 1 (the scenario's own
     /// seed is replaced).
     #[arg(long)]
@@ -56,10 +56,6 @@ pub struct Args {
     /// The first seed.
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,
-    /// A dotted TOML key and the values to try, e.g. `control.gains.k_c=[2,2],[3,3]`,
-    /// `fading.0.sigma=0.05,0.1`, `duration_s=20`; repeat for a cartesian product.
-    #[arg(long = "set", value_name = "KEY=V1,V2,…")]
-    pub set: Vec<String>,
     /// Runs at once. Each run is already N + 4 processes: on 2 cores more than 1–2 only slows
     /// every run down.
     #[arg(long, default_value_t = 1)]
@@ -84,7 +80,7 @@ pub fn execute(a: Args) -> Result<i32> {
         .first_seed
         .checked_add(a.seeds - 1)
         .ok_or_else(|| InputError("--first-seed + --seeds overflows".into()))?;
-    let specs = overrides::parse_specs(&a.set).map_err(InputError)?;
+    let specs = a.scenario.specs()?;
     if let Some(s) = specs.iter().find(|s| s.key == "seed") {
         return Err(InputError(format!(
             "--set {}: the seeds of a campaign are --seeds and --first-seed",
@@ -96,7 +92,7 @@ pub fn execute(a: Args) -> Result<i32> {
     let logs = a.out.join("logs");
 
     // Everything is loaded before anything runs: a bad key or value is one error, at once.
-    let (jobs, warnings) = plan::jobs(&a.scenario, a.first_seed..=last_seed, &combos, &logs)?;
+    let (jobs, warnings) = plan::jobs(a.scenario.name(), a.first_seed..=last_seed, &combos, &logs)?;
     for w in &warnings {
         eprintln!("fleet: warning: {w}");
     }
