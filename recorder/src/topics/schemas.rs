@@ -36,15 +36,15 @@ fn object(
 /// Names of the fleet's JSON schemas. Protobuf schemas are named by their message
 /// (`fleet.VehicleState`, …, [`crate::proto::diagnostics_name`]).
 pub mod schema_name {
-    /// [`super::EventMsg`].
+    /// [`crate::topics::EventMsg`].
     pub const EVENT: &str = "fleet.Event";
-    /// [`super::AssignmentMsg`].
+    /// [`crate::topics::AssignmentMsg`].
     pub const ASSIGNMENT: &str = "fleet.Assignment";
-    /// [`super::PlotMsg`].
+    /// [`crate::topics::PlotMsg`].
     pub const PLOT: &str = "fleet.Plot";
 }
 
-/// JSON schema of [`PlotMsg`] for a log whose laws have these diagnostic keys.
+/// JSON schema of [`crate::topics::PlotMsg`] for a log whose laws have these diagnostic keys.
 pub fn plot_schema(diag_keys: &[String]) -> String {
     let inputs = |desc: &str| {
         json!({"type": "object", "description": desc,
@@ -93,7 +93,7 @@ fn point_schema() -> serde_json::Value {
     json!({"type": "object", "properties": {"x": num("x, m"), "y": num("y, m")}, "required": ["x", "y"]})
 }
 
-/// JSON schema of [`AssignmentMsg`].
+/// JSON schema of [`crate::topics::AssignmentMsg`].
 pub fn assignment_schema() -> String {
     let points =
         |desc: &str| json!({"type": "array", "items": point_schema(), "description": desc});
@@ -144,7 +144,7 @@ pub fn assignment_schema() -> String {
     )
 }
 
-/// JSON schema of [`EventMsg`].
+/// JSON schema of [`crate::topics::EventMsg`].
 pub fn event_schema() -> String {
     // Optional fields are left out of the message when empty (and so out of `required`).
     let opt = |desc: &str| json!({"type": "string", "description": desc});
