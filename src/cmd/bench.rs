@@ -8,7 +8,8 @@
 //!    the 10th percentile of its 1000-tick windows, i.e. the pace the fleet sustains 90 % of the
 //!    time.
 //! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
-//!    the price of the numerics alone.
+//!    the price of the numerics alone; and the same again writing the log through
+//!    `recorder::LogWriter` on one thread, the recorder's own cost per tick.
 //! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets — the plant and
 //!    the channel in this process, one agent process per vehicle (`fleet bench-agent`), no
 //!    recorder — the baseline iceoryx2 has to beat.
@@ -157,7 +158,7 @@ pub fn execute(a: Args) -> Result<i32> {
 /// (every topic, every tick): with the plain in-process rate, the recorder's own cost per tick,
 /// measured on one thread without the bus.
 fn inprocess_with_log(s: &Scenario, out: &std::path::Path) -> Result<f64> {
-    let mut w = recorder::LogWriter::create(out, s)?;
+    let mut w = recorder::LogWriter::create(out, s, &crate::laws::of(s))?;
     let mut failed = None;
     let t0 = Instant::now();
     fleet::inprocess::simulate(s, |v| {
