@@ -64,7 +64,7 @@ fn imports(base: &Path, file: &Path) -> BTreeSet<PathBuf> {
     for line in code.lines() {
         let line = line.split("//").next().unwrap_or("");
         let mut rest = line;
-        while let Some(i) = rest.find(|c: char| c == 'c' || c == 's') {
+        while let Some(i) = rest.find(['c', 's']) {
             let tail = &rest[i..];
             let boundary = i == 0
                 || !rest[..i]
