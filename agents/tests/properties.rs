@@ -118,20 +118,6 @@ fn broadcast(rng: &mut Rng, p: f64, b: &mut Broadcast, psi_max: f64, n: usize) {
     }
 }
 
-/// What δ does to a broadcast on a faded link (eq. 4.11): states scaled, flags clean.
-fn faded(b: &Broadcast, d: f64) -> Broadcast {
-    Broadcast {
-        x: d * b.x,
-        y: d * b.y,
-        phi: d * b.phi,
-        v: d * b.v,
-        w: d * b.w,
-        vel: b.vel.map(|x| d * x),
-        acc: b.acc.map(|x| d * x),
-        ..*b
-    }
-}
-
 /// How one link behaves during a case.
 struct LinkState {
     from: VehicleId,
@@ -217,7 +203,7 @@ fn drive(s: &Scenario, me: VehicleId, seed: u64, k0: u64, ticks: u64) -> Result<
                     delta,
                     delta_mean: l.delta_mean,
                     sent: l.sent,
-                    received: faded(&l.sent, delta),
+                    received: l.sent.faded(delta),
                 });
             }
         }

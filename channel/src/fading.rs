@@ -178,16 +178,7 @@ pub fn delta(seed: u64, from: VehicleId, to: VehicleId, tick: u64, law: Truncate
 /// on identical data, and a radio protects such fields with coding and checksums rather than
 /// letting their amplitude fade. ψ, the steering angle, is not part of p_j = (x, y, φ).
 pub fn fade_broadcast(delta: f64, sent: &Broadcast) -> Broadcast {
-    Broadcast {
-        x: delta * sent.x,
-        y: delta * sent.y,
-        phi: delta * sent.phi,
-        v: delta * sent.v,
-        w: delta * sent.w,
-        vel: [delta * sent.vel[0], delta * sent.vel[1]],
-        acc: [delta * sent.acc[0], delta * sent.acc[1]],
-        ..*sent
-    }
+    sent.faded(delta)
 }
 
 /// Which fading acts on a link at some instant.

@@ -461,7 +461,7 @@ impl Aftcc {
                 continue;
             }
             let b = if compensate {
-                consensus::unfade(&n.state, n.delta_mean)
+                n.state.unfaded(n.delta_mean)
             } else {
                 n.state
             };
@@ -930,7 +930,7 @@ mod tests {
                 };
                 let heard = law.filtered(&input);
                 assert_eq!(heard[0].delta_mean, if tf > 0.0 { 1.0 } else { 0.45 });
-                let seen = consensus::unfade(&heard[0].state, heard[0].delta_mean);
+                let seen = heard[0].state.unfaded(heard[0].delta_mean);
                 if k > 2000 {
                     let truth = on_slot(&s, offset1, t - dt);
                     worst = worst.max((seen.x - truth.x).hypot(seen.y - truth.y));

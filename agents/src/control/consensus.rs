@@ -59,10 +59,11 @@
 //! # Fading (eq. 4.11) and what is divided
 //!
 //! The channel multiplies x, y, φ, v, w, vel and acc of a follower's broadcast by δ_ji and leaves
-//! ψ, health and bookkeeping clean (`docs/channel.md`). With `compensate` the receiver divides
-//! exactly those fields by the δ* it knows ([`unfade`]); it never sees δ_ji. Without it (the
-//! sweep's strawman) it uses them as received: a 55 % bias at δ* = 0.45. The faded quantities are
-//! absolute world coordinates, so the error they leave grows with the distance from the origin.
+//! ψ, health and bookkeeping clean (`docs/channel.md`, [`Broadcast::faded`]). With `compensate`
+//! the receiver divides exactly those fields by the δ* it knows ([`Broadcast::unfaded`]); it
+//! never sees δ_ji. Without it (the sweep's strawman) it uses them as received: a 55 % bias at
+//! δ* = 0.45. The faded quantities are absolute world coordinates, so the error they leave grows
+//! with the distance from the origin.
 //!
 //! # Example
 //!
@@ -224,26 +225,6 @@ pub fn slot_state(path: &Path2, offset: [f64; 2], frame: OffsetFrame, l: f64, t:
             if v > 1e-9 { vel.dot(&acc) / v } else { 0.0 },
             (after - 2.0 * now + before) / (h * h),
         ),
-    }
-}
-
-/// The receiver's compensation of eq. 4.11: the fields the channel fades (x, y, φ, v, w, vel,
-/// acc) divided by δ*; ψ, health and the bookkeeping pass unchanged (they are not faded).
-/// Identity for δ* = 1 (and for a δ* that is not a usable number).
-pub fn unfade(b: &Broadcast, delta_mean: f64) -> Broadcast {
-    if delta_mean == 1.0 || !(delta_mean.is_finite() && delta_mean > 0.0) {
-        return *b;
-    }
-    let k = 1.0 / delta_mean;
-    Broadcast {
-        x: b.x * k,
-        y: b.y * k,
-        phi: b.phi * k,
-        v: b.v * k,
-        w: b.w * k,
-        vel: [b.vel[0] * k, b.vel[1] * k],
-        acc: [b.acc[0] * k, b.acc[1] * k],
-        ..*b
     }
 }
 
@@ -547,7 +528,7 @@ impl Consensus {
                 continue;
             }
             let b = if compensate {
-                unfade(&n.state, n.delta_mean)
+                n.state.unfaded(n.delta_mean)
             } else {
                 n.state
             };
@@ -1068,7 +1049,7 @@ mod tests {
             team: 2,
             fault_estimate: [0.1, 0.2],
         };
-        let u = unfade(&b, 0.45);
+        let u = b.unfaded(0.45);
         assert_relative_eq!(u.x, 2.0, epsilon = 1e-12);
         assert_relative_eq!(u.y, -1.0, epsilon = 1e-12);
         assert_relative_eq!(u.phi, 0.4, epsilon = 1e-12);
@@ -1080,7 +1061,7 @@ mod tests {
             (u.psi, u.health, u.slot, u.team, u.fault_estimate),
             (b.psi, b.health, b.slot, b.team, b.fault_estimate)
         );
-        assert_eq!(unfade(&b, 1.0), b);
+        assert_eq!(b.unfaded(1.0), b);
     }
 
     #[test]

@@ -970,19 +970,6 @@ impl Dftfc {
     }
 }
 
-/// Positions over a faded link divided by the δ* the receiver knows (eq. 4.11); health passes
-/// clean.
-fn unfade(b: &Broadcast, delta_mean: f64) -> Broadcast {
-    if delta_mean == 1.0 || delta_mean.is_nan() || delta_mean <= 0.0 {
-        return *b;
-    }
-    Broadcast {
-        x: b.x / delta_mean,
-        y: b.y / delta_mean,
-        ..*b
-    }
-}
-
 impl Law for Dftfc {
     fn step(&mut self, input: &Input) -> Output {
         if self.baseline {
@@ -998,7 +985,7 @@ impl Law for Dftfc {
         // 1. What the team broadcast at the previous tick.
         for n in input.neighbours {
             if n.fresh {
-                self.heard.insert(n.id, unfade(&n.state, n.delta_mean));
+                self.heard.insert(n.id, n.state.unfaded(n.delta_mean));
             }
         }
         let newly: Vec<VehicleId> = self

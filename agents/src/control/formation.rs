@@ -403,26 +403,6 @@ struct Slot {
     h_dot: Vector2<f64>,
 }
 
-/// p_j* = (δ_ji / δ*) p_j, ω̄_j* = (δ_ji / δ*) ω̄_j (eq. 4.11): the channel delivers δ_ji × the
-/// sender's x, y, φ, v, w, vel and acc (`docs/channel.md`); the receiver divides by the mean δ*
-/// it knows. Identity on clean links (δ* = 1).
-fn unfade(b: &Broadcast, delta_mean: f64) -> Broadcast {
-    if delta_mean == 1.0 || delta_mean.is_nan() || delta_mean <= 0.0 {
-        return *b;
-    }
-    let k = 1.0 / delta_mean;
-    Broadcast {
-        x: b.x * k,
-        y: b.y * k,
-        phi: b.phi * k,
-        v: b.v * k,
-        w: b.w * k,
-        vel: [b.vel[0] * k, b.vel[1] * k],
-        acc: [b.acc[0] * k, b.acc[1] * k],
-        ..*b
-    }
-}
-
 fn unit(a: f64) -> Vector2<f64> {
     let (s, c) = a.sin_cos();
     Vector2::new(c, s)
@@ -553,7 +533,8 @@ impl Law for Formation {
             let Some(age) = self.age(n, t, dt) else {
                 continue;
             };
-            let s = &unfade(&n.state, n.delta_mean);
+            // p_j* = (δ_ji / δ*) p_j, ω̄_j* = (δ_ji / δ*) ω̄_j (eq. 4.11).
+            let s = &n.state.unfaded(n.delta_mean);
             let a = ahead(age);
             let p_j = Point2::new(s.x, s.y) + unit(s.phi) * (s.v * a);
             let phi_j = s.phi + s.v * s.psi.tan() / l * a;
