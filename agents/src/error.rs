@@ -23,7 +23,7 @@ pub enum GainsError {
         /// The key as written.
         key: String,
         /// The keys the law accepts.
-        known: &'static [&'static str],
+        known: Vec<&'static str>,
     },
     /// A gain of the wrong type or out of its range.
     #[error("control.gains.{key}: {message} (law `{law}`)")]

@@ -43,10 +43,10 @@ use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, VehicleId};
 use plant::scenario::Control;
-use serde::{Deserialize, Serialize};
 
-use super::consensus::{self, Consensus, Fold, OffsetFrame};
-use super::{Input, Law, Neighbour, Output, parse_gains};
+use super::consensus::{self, Consensus, Fold};
+use super::gains::{ConsensusGains, GainKey, Range, Reader};
+use super::{Input, Law, Neighbour, Output};
 use crate::error::GainsError;
 use crate::reference::wrap_angle;
 
@@ -86,8 +86,7 @@ pub const DIAGNOSTICS: &[&str] = &[
 /// [drive, steering]. The drive channel's defaults are the thesis' printed numbers (section
 /// 5.4: K₁ = 5, K₂ = 3, K₃ = K₄ = 0.5, μ = 2.5, κ = 0.002, χ = 0.0035), except `dead_zone`
 /// (none printed); the rest is documented where it departs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// K₁ of eq. 5.13, on sig(e1)^η₁ (default [5, 1]; thesis 5).
     pub k1: [f64; 2],
@@ -132,130 +131,77 @@ pub struct Gains {
     pub v_min: f64,
     /// Rate of the forward-only guard v̇ ≥ k_guard (v_min − v), 1/s (default 5).
     pub k_guard: f64,
-    /// k_lat of the fold, rad per m (default 2).
-    pub k_lateral: f64,
-    /// k_head of the fold (default 1).
-    pub k_heading: f64,
-    /// λ_max, rad (default 0.5).
-    pub fold_max: f64,
-    /// Frame of the offsets (default `world`: the thesis' constant Δ_iL).
-    pub offset_frame: OffsetFrame,
-    /// Divide the faded fields by δ* (eq. 5.8; default true).
-    pub compensate_fading: bool,
-    /// Extrapolate broadcasts over their age (default true).
-    pub predict: bool,
-    /// Broadcasts older than this are ignored, s (default 0.5).
-    pub max_age: f64,
+    /// The fold (k_lat 2 rad per m, k_head 1, λ_max 0.5 rad), the offsets' frame (`world`: the
+    /// thesis' constant Δ_iL), fading compensation (eq. 5.8; on), prediction (on), `max_age`
+    /// (0.5 s).
+    pub consensus: ConsensusGains,
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            k1: [5.0, 1.0],
-            k2: [3.0, 0.05],
-            k3: [0.5, 20.0],
-            k4: [0.5, 20.0],
-            eta1: 2.0,
-            eta2: 1.5,
-            nu1: 5.0 / 3.0,
-            nu2: 3.0 / 5.0,
-            mu: [2.5, 2.5],
-            kappa: [0.002, 0.002],
-            chi: [0.0035, 0.0035],
-            dead_zone: [0.0, 0.0],
-            sigma0: [0.0, 0.0],
-            sigma_max: None,
-            sigma_baseline: [0.1, 0.1],
-            neighbour_filter_s: 0.25,
-            v_min: 0.05,
-            k_guard: 5.0,
-            k_lateral: 2.0,
-            k_heading: 1.0,
-            fold_max: 0.5,
-            offset_frame: OffsetFrame::World,
-            compensate_fading: true,
-            predict: true,
-            max_age: 0.5,
-        }
-    }
-}
-
-fn check(key: &str, v: f64, ok: bool, what: &str) -> Result<(), GainsError> {
-    if v.is_finite() && ok {
-        Ok(())
-    } else {
-        Err(GainsError::Invalid {
-            law: NAME.into(),
-            key: key.into(),
-            message: format!("{what}, got {v}"),
-        })
+        Self::read(&mut Reader::defaults(NAME))
     }
 }
 
 impl Gains {
+    /// The consensus settings' defaults: chapter 4's with a softer fold (2, 1).
+    pub const CONSENSUS: ConsensusGains = ConsensusGains {
+        fold: Fold {
+            k_lateral: 2.0,
+            k_heading: 1.0,
+            max: 0.5,
+        },
+        ..ConsensusGains::CHAPTER_4
+    };
+
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        for (k, x) in [("k1", g.k1), ("k2", g.k2), ("mu", g.mu), ("chi", g.chi)] {
-            for v in x {
-                check(k, v, v > 0.0, "must be a positive number")?;
-            }
-        }
-        for (k, x) in [
-            ("k3", g.k3),
-            ("k4", g.k4),
-            ("kappa", g.kappa),
-            ("dead_zone", g.dead_zone),
-            ("sigma0", g.sigma0),
-            ("sigma_baseline", g.sigma_baseline),
-        ] {
-            for v in x {
-                check(k, v, v >= 0.0, "must be ≥ 0")?;
-            }
-        }
-        check(
-            "eta2",
-            g.eta2,
-            g.eta2 > 1.0 && g.eta2 < 2.0,
-            "η₂ must lie in (1, 2) for a non-singular NFTSM (sig(e2)^(2−η₂) and |e2|^(η₂−1) finite)",
-        )?;
-        check(
-            "eta1",
-            g.eta1,
-            g.eta1 >= 1.0,
-            "η₁ must be ≥ 1 (|e1|^(η₁−1) is singular at 0 otherwise)",
-        )?;
-        check("nu1", g.nu1, g.nu1 > 0.0, "must be a positive number")?;
-        check("nu2", g.nu2, g.nu2 > 0.0, "must be a positive number")?;
-        for (k, v) in [
-            ("k_lateral", g.k_lateral),
-            ("k_heading", g.k_heading),
-            ("fold_max", g.fold_max),
-        ] {
-            check(k, v, v > 0.0, "must be a positive number")?;
-        }
-        for (k, v) in [
-            ("neighbour_filter_s", g.neighbour_filter_s),
-            ("k_guard", g.k_guard),
-            ("max_age", g.max_age),
-        ] {
-            check(k, v, v >= 0.0, "must be ≥ 0")?;
-        }
-        check("v_min", g.v_min, true, "must be a number")?;
-        if let Some(m) = g.sigma_max {
-            for v in m {
-                check("sigma_max", v, v > 0.0, "must be a positive number")?;
-            }
-        }
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
         Ok(g)
     }
 
-    /// The fold's gains.
-    pub fn fold(&self) -> Fold {
-        Fold {
-            k_lateral: self.k_lateral,
-            k_heading: self.k_heading,
-            max: self.fold_max,
+    /// Every key `aftcc` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range.
+    pub fn read(r: &mut Reader) -> Self {
+        let positive = Range::positive();
+        let non_negative = Range::non_negative();
+        Self {
+            k1: r.pair("k1", [5.0, 1.0], positive),
+            k2: r.pair("k2", [3.0, 0.05], positive),
+            k3: r.pair("k3", [0.5, 20.0], non_negative),
+            k4: r.pair("k4", [0.5, 20.0], non_negative),
+            eta1: r.number(
+                "eta1",
+                2.0,
+                Range::at_least(1.0).because("(|e1|^(η₁−1) is singular at 0 otherwise)"),
+            ),
+            eta2: r.number(
+                "eta2",
+                1.5,
+                Range::open(1.0, 2.0)
+                    .because("for a non-singular NFTSM (sig(e2)^(2−η₂) and |e2|^(η₂−1) finite)"),
+            ),
+            nu1: r.number("nu1", 5.0 / 3.0, positive),
+            nu2: r.number("nu2", 3.0 / 5.0, positive),
+            mu: r.pair("mu", [2.5, 2.5], positive),
+            kappa: r.pair("kappa", [0.002, 0.002], non_negative),
+            chi: r.pair("chi", [0.0035, 0.0035], positive),
+            dead_zone: r.pair("dead_zone", [0.0, 0.0], non_negative),
+            sigma0: r.pair("sigma0", [0.0, 0.0], non_negative),
+            sigma_max: r.optional_pair("sigma_max", positive),
+            sigma_baseline: r.pair("sigma_baseline", [0.1, 0.1], non_negative),
+            neighbour_filter_s: r.number("neighbour_filter_s", 0.25, non_negative),
+            v_min: r.number("v_min", 0.05, Range::finite()),
+            k_guard: r.number("k_guard", 5.0, non_negative),
+            consensus: ConsensusGains::read(r, &Self::CONSENSUS),
         }
     }
 
@@ -303,13 +249,12 @@ impl Gains {
                     .into(),
             );
         }
-        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
-        if !self.compensate_fading && !scenario.fading.is_empty() {
-            w.push(
-                "compensate_fading = false: faded positions are used as received, biased by δ*"
-                    .into(),
-            );
-        }
+        w.extend(consensus::feasibility(
+            scenario,
+            self.consensus.offset_frame,
+            NAME,
+        ));
+        w.extend(self.consensus.fading_warning(scenario));
         w
     }
 }
@@ -398,13 +343,7 @@ impl Aftcc {
 
     /// The law with explicit gains (the rest from `scenario`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let consensus = Consensus::for_scenario(
-            scenario,
-            gains.offset_frame,
-            gains.fold(),
-            gains.max_age,
-            gains.predict,
-        );
+        let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         let baseline = scenario.control.baseline;
         let sigma = Vector2::from(if baseline {
             gains.sigma_baseline
@@ -437,7 +376,7 @@ impl Aftcc {
     /// δ* becomes 1); the others pass unchanged.
     fn filtered(&mut self, input: &Input) -> Vec<Neighbour> {
         let tf = self.gains.neighbour_filter_s;
-        let compensate = self.gains.compensate_fading;
+        let compensate = self.gains.consensus.compensate_fading;
         let mut out = Vec::with_capacity(input.neighbours.len());
         for n in input.neighbours {
             let faded = n.delta_mean < 1.0 && n.delta_mean > 0.0;
@@ -524,7 +463,7 @@ impl Law for Aftcc {
             ..*input
         };
         let g = &self.gains;
-        let e = self.consensus.errors(&heard, g.compensate_fading);
+        let e = self.consensus.errors(&heard, g.consensus.compensate_fading);
         let s =
             Vector2::from_fn(|k, _| surface(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
         let eq =
@@ -617,7 +556,7 @@ impl Law for Aftcc {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::consensus::{computed_torque, slot_state};
+    use crate::control::consensus::{OffsetFrame, computed_torque, slot_state};
     use approx::assert_relative_eq;
     use plant::bus::{LEADER, Measured};
     use std::path::Path;

@@ -90,6 +90,7 @@ use plant::bus::{Broadcast, Measured, VehicleId};
 use plant::scenario::{Path2, Scenario};
 use serde::{Deserialize, Serialize};
 
+use super::gains::ConsensusGains;
 use super::{Input, Neighbour};
 use crate::reference::{evaluate, wrap_angle};
 
@@ -441,21 +442,15 @@ impl Consensus {
     }
 
     /// The consensus of a law in `scenario`: its leader's path and kind and the nominal
-    /// wheelbase, with the law's frame, fold and freshness settings.
-    pub fn for_scenario(
-        scenario: &Scenario,
-        frame: OffsetFrame,
-        fold: Fold,
-        max_age: f64,
-        predict: bool,
-    ) -> Self {
+    /// wheelbase, with the law's frame, fold and freshness settings (`gains`).
+    pub fn for_scenario(scenario: &Scenario, gains: &ConsensusGains) -> Self {
         let c = Self::new(
             scenario.leader.path.clone(),
-            frame,
+            gains.offset_frame,
             scenario.vehicle.l,
-            fold,
-            max_age,
-            predict,
+            gains.fold,
+            gains.max_age,
+            gains.predict,
         );
         if scenario.leader.kind == plant::scenario::LeaderKind::Car {
             c.with_car_leader()

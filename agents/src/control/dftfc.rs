@@ -34,17 +34,16 @@
 //! mapped onto this law's names.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::OnceLock;
 
 use nalgebra::{Point2, Vector2};
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, MAX_DIAG, VehicleId};
 use plant::scenario::{Control, FaultKind, LeaderKind, Path2, Pattern};
-use serde::{Deserialize, Serialize};
 
 use super::formation::{self, Formation};
-use super::{Input, Law, LawEvent, Neighbour, Output, field_names, parse_gains};
+use super::gains::{self, GainKey, Range, Reader};
+use super::{Input, Law, LawEvent, Neighbour, Output};
 use crate::assignment::{self, Assignment};
 use crate::error::GainsError;
 use crate::observer::hosm::{self, Hosm, sig_sqrt, sign};
@@ -83,8 +82,7 @@ pub const DIAGNOSTICS: &[&str] = &[
 
 /// Gains of `dftfc` proper, read from `[control.gains]` (every key optional). The keys of
 /// [`formation::Gains`] are accepted beside them and configure Stage 1.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// α of eq. 3.30, (v, w) (1/s·(m/s)^½, …). Thesis: diag(3.4, 3.4).
     pub alpha: [f64; 2],
@@ -146,30 +144,7 @@ pub struct Gains {
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            alpha: [3.4, 3.4],
-            beta: [2.6, 2.6],
-            obs_k1: [1.06, 33.5],
-            obs_k2: [0.5, 500.0],
-            obs_k3: [20.0, 56.0],
-            obs_k4: [200.0, 1600.0],
-            filter_hz: None,
-            threshold: None,
-            severe_fraction: 0.65,
-            confirm_s: 0.05,
-            classify_s: 0.3,
-            clear_s: 1.0,
-            slowdown: 0.5,
-            slow_rate: 0.02,
-            min_speed_factor: 0.5,
-            health_step: 0.05,
-            stop_margin: 0.03,
-            coupling_hold: 0.1,
-            hold_band_m: 0.02,
-            hold_s: 1.0,
-            integral_limit: 2.0,
-            k_lin: [4.0, 40.0],
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
 }
 
@@ -188,98 +163,68 @@ pub fn default_threshold(tc: f64) -> f64 {
     (0.2 + 0.05 * ((tc / 1e-3).log10()).clamp(0.0, 1.0)).min(0.25)
 }
 
-/// The team-level rule of the thesis' Algorithm 3.1: which fraction of capacity is severe.
 impl Gains {
     /// Parses `control.gains`: keys of [`formation::Gains`] configure Stage 1, the rest this law;
     /// an unknown key is refused naming both sets.
     pub fn from_control(control: &Control) -> Result<(Self, formation::Gains), GainsError> {
-        let stage1_keys = field_names::<formation::Gains>();
-        let own_keys = field_names::<Self>();
-        let mut stage1 = control.clone();
-        let mut own = control.clone();
-        stage1.gains.retain(|k, _| stage1_keys.contains(&k));
-        own.gains.retain(|k, _| !stage1_keys.contains(&k));
-        for key in own.gains.keys() {
-            if !own_keys.contains(&key.as_str()) {
-                return Err(GainsError::UnknownKey {
-                    law: NAME.into(),
-                    key: key.clone(),
-                    known: all_keys(),
-                });
-            }
-        }
-        let g: Self = parse_gains(NAME, &own)?;
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        let stage1 = formation::Gains::read(&mut r);
+        r.finish()?;
         g.check()?;
-        let s1 = formation::Gains::from_control(&stage1).map_err(|e| match e {
-            GainsError::Invalid { key, message, .. } => GainsError::Invalid {
-                law: NAME.into(),
-                key,
-                message,
-            },
-            e => e,
-        })?;
-        Ok((g, s1))
+        stage1.check(NAME)?;
+        Ok((g, stage1))
     }
 
+    /// Every key `dftfc` reads, with its default: its own, then Stage 1's.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        formation::Gains::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads this law's own keys with their defaults and ranges.
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            alpha: r.pair("alpha", [3.4, 3.4], Range::positive()),
+            beta: r.pair("beta", [2.6, 2.6], Range::positive()),
+            obs_k1: r.pair("obs_k1", [1.06, 33.5], Range::positive()),
+            obs_k2: r.pair("obs_k2", [0.5, 500.0], Range::positive()),
+            obs_k3: r.pair("obs_k3", [20.0, 56.0], Range::non_negative()),
+            obs_k4: r.pair("obs_k4", [200.0, 1600.0], Range::non_negative()),
+            filter_hz: r.optional_number("filter_hz", Range::positive()),
+            threshold: r.optional_number("threshold", Range::positive()),
+            severe_fraction: r.number("severe_fraction", 0.65, Range::positive()),
+            confirm_s: r.number("confirm_s", 0.05, Range::non_negative()),
+            classify_s: r.number("classify_s", 0.3, Range::non_negative()),
+            clear_s: r.number("clear_s", 1.0, Range::non_negative()),
+            slowdown: r.number("slowdown", 0.5, Range::closed(0.0, 1.0)),
+            slow_rate: r.number("slow_rate", 0.02, Range::positive()),
+            min_speed_factor: r.number("min_speed_factor", 0.5, Range::open_closed(0.0, 1.0)),
+            health_step: r.number("health_step", 0.05, Range::positive()),
+            stop_margin: r.number("stop_margin", 0.03, Range::non_negative()),
+            coupling_hold: r.number("coupling_hold", 0.1, Range::non_negative()),
+            hold_band_m: r.number("hold_band_m", 0.02, Range::positive()),
+            hold_s: r.number("hold_s", 1.0, Range::non_negative()),
+            integral_limit: r.number("integral_limit", 2.0, Range::positive()),
+            k_lin: r.pair("k_lin", [4.0, 40.0], Range::non_negative()),
+        }
+    }
+
+    /// What a range per key cannot say: the threshold lies below `severe_fraction`.
     fn check(&self) -> Result<(), GainsError> {
-        let bad = |key: &str, message: String| GainsError::Invalid {
-            law: NAME.into(),
-            key: key.into(),
-            message,
-        };
-        let positive = [
-            ("alpha", super::min2(self.alpha)),
-            ("beta", super::min2(self.beta)),
-            ("obs_k1", super::min2(self.obs_k1)),
-            ("obs_k2", super::min2(self.obs_k2)),
-            ("filter_hz", self.filter_hz.unwrap_or(1.0)),
-            ("threshold", self.threshold.unwrap_or(0.5)),
-            ("severe_fraction", self.severe_fraction),
-            ("slow_rate", self.slow_rate),
-            ("min_speed_factor", self.min_speed_factor),
-            ("health_step", self.health_step),
-            ("hold_band_m", self.hold_band_m),
-            ("integral_limit", self.integral_limit),
-        ];
-        for (k, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(k, format!("must be a positive number, got {v}")));
-            }
-        }
-        let non_negative = [
-            ("obs_k3", super::min2(self.obs_k3)),
-            ("obs_k4", super::min2(self.obs_k4)),
-            ("confirm_s", self.confirm_s),
-            ("classify_s", self.classify_s),
-            ("clear_s", self.clear_s),
-            ("slowdown", self.slowdown),
-            ("stop_margin", self.stop_margin),
-            ("coupling_hold", self.coupling_hold),
-            ("hold_s", self.hold_s),
-        ];
-        for (k, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(k, format!("must be ≥ 0, got {v}")));
-            }
-        }
         if let Some(t) = self.threshold
             && t >= self.severe_fraction
         {
-            return Err(bad(
+            return Err(gains::invalid(
+                NAME,
                 "threshold",
                 format!(
                     "must lie below severe_fraction = {}, got {t}",
                     self.severe_fraction
                 ),
             ));
-        }
-        for (k, v) in [
-            ("min_speed_factor", self.min_speed_factor),
-            ("slowdown", self.slowdown),
-        ] {
-            if v > 1.0 {
-                return Err(bad(k, format!("must be at most 1, got {v}")));
-            }
         }
         Ok(())
     }
@@ -384,15 +329,6 @@ impl Gains {
         }
         w
     }
-}
-
-fn all_keys() -> &'static [&'static str] {
-    static KEYS: OnceLock<Vec<&'static str>> = OnceLock::new();
-    KEYS.get_or_init(|| {
-        let mut v: Vec<&'static str> = field_names::<Gains>().to_vec();
-        v.extend_from_slice(field_names::<formation::Gains>());
-        v
-    })
 }
 
 /// The bound |γ̇| of Theorem 1 per channel (v, w) for the faults `scenario` injects, in the

@@ -46,9 +46,9 @@ use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, VehicleId};
 use plant::scenario::{Control, LeaderKind, Path2};
-use serde::{Deserialize, Serialize};
 
-use super::{Input, Law, LawEvent, Neighbour, Output, parse_gains};
+use super::gains::{self, GainKey, Range, Reader};
+use super::{Input, Law, LawEvent, Neighbour, Output};
 use crate::error::GainsError;
 use crate::reference::{evaluate, heading_of, wrap_angle};
 
@@ -81,9 +81,8 @@ pub const DIAGNOSTICS: &[&str] = &[
     "leader_age",   // 21: age of the leader broadcast heard, s (−1: not heard)
 ];
 
-/// Gains of `formation`, read from `[control.gains]`; every key is optional.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// Gains of `formation`, read from `[control.gains]` ([`Gains::read`]); every key is optional.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// K_c of eq. 3.7, (along, across the slot heading), 1/s. Thesis: diag(2, 2).
     pub k_c: [f64; 2],
@@ -126,72 +125,52 @@ pub struct Gains {
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            k_c: [2.0, 2.0],
-            k_o: [0.5, 0.5],
-            safety_radius: 0.6,
-            avoid_max: 1.5,
-            look_ahead: 0.2,
-            max_correction: 0.5,
-            accel_fraction: 0.5,
-            v_min: 0.0,
-            v_max: 3.0,
-            speed_eps: 0.05,
-            k_psi: 20.0,
-            k_v: [4.0, 40.0],
-            predict: true,
-            max_age: 0.5,
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
 }
 
 impl Gains {
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        g.check()?;
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
+        g.check(NAME)?;
         Ok(g)
     }
 
-    fn check(&self) -> Result<(), GainsError> {
-        let bad = |key: &str, message: String| GainsError::Invalid {
-            law: NAME.into(),
-            key: key.into(),
-            message,
-        };
-        let positive = [
-            ("k_c", super::min2(self.k_c)),
-            ("look_ahead", self.look_ahead),
-            ("max_correction", self.max_correction),
-            ("accel_fraction", self.accel_fraction),
-            ("speed_eps", self.speed_eps),
-            ("k_psi", self.k_psi),
-            ("k_v", super::min2(self.k_v)),
-        ];
-        for (k, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(bad(k, format!("must be a positive number, got {v}")));
-            }
+    /// Every key `formation` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range (`dftfc` reads them too, as its Stage 1).
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            k_c: r.pair("k_c", [2.0, 2.0], Range::positive()),
+            k_o: r.pair("k_o", [0.5, 0.5], Range::non_negative()),
+            safety_radius: r.number("safety_radius", 0.6, Range::non_negative()),
+            avoid_max: r.number("avoid_max", 1.5, Range::non_negative()),
+            look_ahead: r.number("look_ahead", 0.2, Range::positive()),
+            max_correction: r.number("max_correction", 0.5, Range::positive()),
+            accel_fraction: r.number("accel_fraction", 0.5, Range::open_closed(0.0, 1.0)),
+            v_min: r.number("v_min", 0.0, Range::finite()),
+            v_max: r.number("v_max", 3.0, Range::finite()),
+            speed_eps: r.number("speed_eps", 0.05, Range::positive()),
+            k_psi: r.number("k_psi", 20.0, Range::positive()),
+            k_v: r.pair("k_v", [4.0, 40.0], Range::positive()),
+            predict: r.flag("predict", true),
+            max_age: r.number("max_age", 0.5, Range::non_negative()),
         }
-        let non_negative = [
-            ("k_o", super::min2(self.k_o)),
-            ("safety_radius", self.safety_radius),
-            ("avoid_max", self.avoid_max),
-            ("max_age", self.max_age),
-        ];
-        for (k, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(k, format!("must be ≥ 0, got {v}")));
-            }
-        }
-        if self.accel_fraction > 1.0 {
-            return Err(bad(
-                "accel_fraction",
-                format!("must be at most 1, got {}", self.accel_fraction),
-            ));
-        }
-        if !(self.v_min.is_finite() && self.v_max.is_finite() && self.v_min < self.v_max) {
-            return Err(bad(
+    }
+
+    /// What a range per key cannot say: v_min < v_max.
+    pub(crate) fn check(&self, law: &str) -> Result<(), GainsError> {
+        if self.v_min >= self.v_max {
+            return Err(gains::invalid(
+                law,
                 "v_min",
                 format!("need v_min < v_max, got {} and {}", self.v_min, self.v_max),
             ));

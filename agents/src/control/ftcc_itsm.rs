@@ -33,12 +33,10 @@ use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::{Control, FaultKind};
-use serde::{Deserialize, Serialize};
 
-use super::consensus::{self, Consensus, Fold, OffsetFrame, sat, sig2};
-use super::ftcc_smc::{non_negative, positive};
-use super::min2;
-use super::{Input, Law, Output, parse_gains};
+use super::consensus::{self, Consensus, sat, sig2};
+use super::gains::{self, ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::{Input, Law, Output};
 use crate::error::GainsError;
 
 /// `control.law` name of this law.
@@ -74,8 +72,7 @@ pub const DIAGNOSTICS: &[&str] = &[
 
 /// Gains of `ftcc_itsm`, read from `[control.gains]`; every key is optional. The thesis prints
 /// none; the defaults are the ones `scenarios/ch4-fading-faults.toml` was tuned with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// k₁ of eq. 4.33, on sig(e2)^(n₁/m₁), per channel (default [3, 20]).
     pub k1: [f64; 2],
@@ -98,55 +95,17 @@ pub struct Gains {
     /// ϑ̄ of Assumption 3, the known bound of the additive faults per channel, N·m
     /// (default [0.1, 0.1]).
     pub theta_bar: [f64; 2],
-    /// ζ (default 1).
-    pub zeta: f64,
-    /// μ₁ per channel (default [0.5, 5]).
-    pub mu1: [f64; 2],
-    /// μ₂ per channel (default [0.5, 5]).
-    pub mu2: [f64; 2],
-    /// φ of sat(s/φ), (m/s, rad/s) (default [0.02, 0.2]).
-    pub boundary: [f64; 2],
-    /// k_lat of the fold, rad per m (default 4).
-    pub k_lateral: f64,
-    /// k_head of the fold (default 1.4).
-    pub k_heading: f64,
-    /// λ_max, rad (default 0.5).
-    pub fold_max: f64,
-    /// Frame of the offsets (default `world`).
-    pub offset_frame: OffsetFrame,
-    /// Divide the faded fields by δ* (default true).
-    pub compensate_fading: bool,
-    /// Extrapolate broadcasts over their age (default true).
-    pub predict: bool,
-    /// Broadcasts older than this are ignored, s (default 0.5).
-    pub max_age: f64,
+    /// ζ, μ₁, μ₂ and the boundary layer φ of sat(s/φ) (defaults 1, [0.5, 5], [0.5, 5],
+    /// [0.02, 0.2]).
+    pub lipschitz: Lipschitz,
+    /// The fold (4, 1.4, 0.5), the offsets' frame (`world`), fading compensation (on),
+    /// prediction (on), `max_age` (0.5 s).
+    pub consensus: ConsensusGains,
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            k1: [3.0, 20.0],
-            k2: [3.0, 100.0],
-            k3: [4.0, 30.0],
-            k4: [1.0, 1.0],
-            a1: [7, 9],
-            a2: [7, 11],
-            a3: [5, 7],
-            a4: [9, 7],
-            gamma_max: 0.45,
-            theta_bar: [0.1, 0.1],
-            zeta: 1.0,
-            mu1: [0.5, 5.0],
-            mu2: [0.5, 5.0],
-            boundary: [0.02, 0.2],
-            k_lateral: 4.0,
-            k_heading: 1.4,
-            fold_max: 0.5,
-            offset_frame: OffsetFrame::World,
-            compensate_fading: true,
-            predict: true,
-            max_age: 0.5,
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
 }
 
@@ -155,44 +114,61 @@ fn ratio(p: [u32; 2]) -> f64 {
 }
 
 impl Gains {
+    /// The Lipschitz term's defaults.
+    pub const LIPSCHITZ: Lipschitz = Lipschitz {
+        zeta: 1.0,
+        mu1: [0.5, 5.0],
+        mu2: [0.5, 5.0],
+        boundary: [0.02, 0.2],
+    };
+
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        let bad = |key: &str, message: String| GainsError::Invalid {
-            law: NAME.into(),
-            key: key.into(),
-            message,
-        };
-        positive(
-            NAME,
-            &[
-                ("k1", min2(g.k1)),
-                ("k2", min2(g.k2)),
-                ("k3", min2(g.k3)),
-                ("k4", min2(g.k4)),
-                ("boundary", min2(g.boundary)),
-                ("k_lateral", g.k_lateral),
-                ("k_heading", g.k_heading),
-                ("fold_max", g.fold_max),
-            ],
-        )?;
-        non_negative(
-            NAME,
-            &[
-                ("theta_bar", min2(g.theta_bar)),
-                ("zeta", g.zeta),
-                ("mu1", min2(g.mu1)),
-                ("mu2", min2(g.mu2)),
-                ("max_age", g.max_age),
-            ],
-        )?;
-        if !(g.gamma_max >= 0.0 && g.gamma_max < 1.0) {
-            return Err(bad(
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
+        g.check()?;
+        Ok(g)
+    }
+
+    /// Every key `ftcc_itsm` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range.
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            k1: r.pair("k1", [3.0, 20.0], Range::positive()),
+            k2: r.pair("k2", [3.0, 100.0], Range::positive()),
+            k3: r.pair("k3", [4.0, 30.0], Range::positive()),
+            k4: r.pair("k4", [1.0, 1.0], Range::positive()),
+            a1: r.ratio("a1", [7, 9]),
+            a2: r.ratio("a2", [7, 11]),
+            a3: r.ratio("a3", [5, 7]),
+            a4: r.ratio("a4", [9, 7]),
+            gamma_max: r.number(
                 "gamma_max",
-                format!("γ_max must lie in [0, 1), got {}", g.gamma_max),
-            ));
+                0.45,
+                Range::half_open(0.0, 1.0).because("(γ_max, eq. 4.28)"),
+            ),
+            theta_bar: r.pair("theta_bar", [0.1, 0.1], Range::non_negative()),
+            lipschitz: Lipschitz::read(r, &Self::LIPSCHITZ),
+            consensus: ConsensusGains::read(r, &ConsensusGains::CHAPTER_4),
         }
-        for (k, p) in [("a1", g.a1), ("a2", g.a2), ("a3", g.a3), ("a4", g.a4)] {
+    }
+
+    /// What a range per key cannot say: the exponents.
+    fn check(&self) -> Result<(), GainsError> {
+        let bad = |key: &str, message: String| gains::invalid(NAME, key, message);
+        for (k, p) in [
+            ("a1", self.a1),
+            ("a2", self.a2),
+            ("a3", self.a3),
+            ("a4", self.a4),
+        ] {
             if p.iter().any(|&x| x == 0 || x % 2 == 0) {
                 return Err(bad(
                     k,
@@ -200,34 +176,25 @@ impl Gains {
                 ));
             }
         }
-        if ratio(g.a3) >= 1.0 {
+        if ratio(self.a3) >= 1.0 {
             return Err(bad(
                 "a3",
                 format!(
                     "n₃/m₃ must be below 1 (finite-time reaching), got {:?}",
-                    g.a3
+                    self.a3
                 ),
             ));
         }
-        if ratio(g.a4) <= 1.0 {
+        if ratio(self.a4) <= 1.0 {
             return Err(bad(
                 "a4",
                 format!(
                     "p₃/q₃ must be above 1 (fast reaching far from s = 0), got {:?}",
-                    g.a4
+                    self.a4
                 ),
             ));
         }
-        Ok(g)
-    }
-
-    /// The fold's gains.
-    pub fn fold(&self) -> Fold {
-        Fold {
-            k_lateral: self.k_lateral,
-            k_heading: self.k_heading,
-            max: self.fold_max,
-        }
+        Ok(())
     }
 
     /// The fixed-time bound of eq. 4.32 per channel, T < (1/k₃) m₃/(m₃ − n₃) + (1/k₄) q₃/(p₃ −
@@ -265,13 +232,12 @@ impl Gains {
             ));
         }
         w.extend(fault_bounds(scenario, self.gamma_max, self.theta_bar));
-        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
-        if !self.compensate_fading && !scenario.fading.is_empty() {
-            w.push(
-                "compensate_fading = false: faded positions are used as received, biased by δ*"
-                    .into(),
-            );
-        }
+        w.extend(consensus::feasibility(
+            scenario,
+            self.consensus.offset_frame,
+            NAME,
+        ));
+        w.extend(self.consensus.fading_warning(scenario));
         w
     }
 }
@@ -354,13 +320,7 @@ impl FtccItsm {
 
     /// The law with explicit gains (the rest from `scenario`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let consensus = Consensus::for_scenario(
-            scenario,
-            gains.offset_frame,
-            gains.fold(),
-            gains.max_age,
-            gains.predict,
-        );
+        let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         Self {
             me,
             gains,
@@ -386,7 +346,7 @@ impl FtccItsm {
 impl Law for FtccItsm {
     fn step(&mut self, input: &Input) -> Output {
         let g = &self.gains;
-        let e = self.consensus.errors(input, g.compensate_fading);
+        let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let (k1, k2, k3, k4) = (
             Vector2::from(g.k1),
             Vector2::from(g.k2),
@@ -401,8 +361,8 @@ impl Law for FtccItsm {
             + k3.component_mul(&sig2(&s, ratio(g.a3)))
             + k4.component_mul(&sig2(&s, ratio(g.a4)));
         for k in 0..2 {
-            let lipschitz = g.zeta * (g.mu1[k] * e.e1[k].abs() + g.mu2[k] * e.e2[k].abs());
-            bracket[k] += lipschitz * sat(s[k], g.boundary[k]);
+            let lipschitz = g.lipschitz.bound(k, e.e1[k], e.e2[k]);
+            bracket[k] += lipschitz * sat(s[k], g.lipschitz.boundary[k]);
         }
         let a = e.slot.omega_dot - bracket / w;
         let tau_eq = consensus::computed_torque(&self.model, &input.meas, &a);
@@ -421,8 +381,8 @@ impl Law for FtccItsm {
             let z = map * s;
             let kappa = self.graph_bound / w;
             let theta = Vector2::new(
-                -kappa * g.theta_bar[0] * sat(z.x, map[(0, 0)].abs() * g.boundary[0]),
-                -kappa * g.theta_bar[1] * sat(z.y, map[(1, 1)].abs() * g.boundary[1]),
+                -kappa * g.theta_bar[0] * sat(z.x, map[(0, 0)].abs() * g.lipschitz.boundary[0]),
+                -kappa * g.theta_bar[1] * sat(z.y, map[(1, 1)].abs() * g.lipschitz.boundary[1]),
             );
             (theta, 1.0 / (1.0 - g.gamma_max))
         };

@@ -27,11 +27,10 @@ use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::Control;
-use serde::{Deserialize, Serialize};
 
-use super::consensus::{self, Consensus, Fold, OffsetFrame, sat};
-use super::min2;
-use super::{Input, Law, Output, parse_gains};
+use super::consensus::{self, Consensus, sat};
+use super::gains::{ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::{Input, Law, Output};
 use crate::error::GainsError;
 
 /// `control.law` name of this law.
@@ -65,10 +64,10 @@ pub const DIAGNOSTICS: &[&str] = &[
     "leader_age",  // 23: age of the leader's broadcast, s (−1: not heard)
 ];
 
-/// Gains of `ftcc_smc`, read from `[control.gains]`; every key is optional. The thesis prints no
-/// gains for chapter 4; the defaults are the ones `scenarios/ch4-fading.toml` was tuned with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// Gains of `ftcc_smc`, read from `[control.gains]` ([`Gains::read`]); every key is optional.
+/// The thesis prints no gains for chapter 4; the defaults are the ones
+/// `scenarios/ch4-fading.toml` was tuned with.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// c of eq. 4.16 per channel (drive, steering), 1/s (default [1, 12]).
     pub c: [f64; 2],
@@ -76,114 +75,53 @@ pub struct Gains {
     pub k1: [f64; 2],
     /// k₂ of eq. 4.15, switching gain, (m/s², rad/s²) (default [0.05, 2]).
     pub k2: [f64; 2],
-    /// ζ of eq. 4.15 (default 1).
-    pub zeta: f64,
-    /// μ₁ of Assumption 2, per channel, (1/s², 1/s²) (default [0.5, 5]).
-    pub mu1: [f64; 2],
-    /// μ₂ of Assumption 2, per channel, 1/s (default [0.5, 5]).
-    pub mu2: [f64; 2],
-    /// φ, boundary layer of sat(s/φ) replacing sign(s), (m/s, rad/s) (default [0.05, 0.5]).
-    pub boundary: [f64; 2],
-    /// k_lat of the fold, rad per m (default 4).
-    pub k_lateral: f64,
-    /// k_head of the fold, rad per rad (default 1.4).
-    pub k_heading: f64,
-    /// λ_max, the fold's bound, rad (default 0.5).
-    pub fold_max: f64,
-    /// Frame of the followers' offsets: `world` (the thesis' Δ_iL, default) or `leader`.
-    pub offset_frame: OffsetFrame,
-    /// Divide the faded fields by δ* (eq. 4.11; default true). False only for the sweep's
-    /// strawman.
-    pub compensate_fading: bool,
-    /// Extrapolate each broadcast over its age (default true).
-    pub predict: bool,
-    /// Broadcasts older than this are ignored, s (default 0.5; never below one period).
-    pub max_age: f64,
+    /// ζ, μ₁, μ₂ of eq. 4.15 / Assumption 2 and the boundary layer φ of sat(s/φ) replacing
+    /// sign(s) (defaults 1, [0.5, 5], [0.5, 5], [0.05, 0.5]).
+    pub lipschitz: Lipschitz,
+    /// The fold (k_lat 4, k_head 1.4, λ_max 0.5), the offsets' frame (`world`, the thesis'
+    /// Δ_iL), fading compensation (on; off only for the sweep's strawman), prediction (on) and
+    /// `max_age` (0.5 s).
+    pub consensus: ConsensusGains,
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            c: [1.0, 12.0],
-            k1: [2.0, 24.0],
-            k2: [0.05, 2.0],
-            zeta: 1.0,
-            mu1: [0.5, 5.0],
-            mu2: [0.5, 5.0],
-            boundary: [0.05, 0.5],
-            k_lateral: 4.0,
-            k_heading: 1.4,
-            fold_max: 0.5,
-            offset_frame: OffsetFrame::World,
-            compensate_fading: true,
-            predict: true,
-            max_age: 0.5,
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
-}
-
-/// Range checks shared by the chapter 4 laws: each `(key, value)` must be a positive number.
-pub(crate) fn positive(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
-    for (k, v) in pairs {
-        if !(v.is_finite() && *v > 0.0) {
-            return Err(GainsError::Invalid {
-                law: law.into(),
-                key: (*k).into(),
-                message: format!("must be a positive number, got {v}"),
-            });
-        }
-    }
-    Ok(())
-}
-
-/// … and `≥ 0`.
-pub(crate) fn non_negative(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
-    for (k, v) in pairs {
-        if !(v.is_finite() && *v >= 0.0) {
-            return Err(GainsError::Invalid {
-                law: law.into(),
-                key: (*k).into(),
-                message: format!("must be ≥ 0, got {v}"),
-            });
-        }
-    }
-    Ok(())
 }
 
 impl Gains {
+    /// The Lipschitz term's defaults.
+    pub const LIPSCHITZ: Lipschitz = Lipschitz {
+        zeta: 1.0,
+        mu1: [0.5, 5.0],
+        mu2: [0.5, 5.0],
+        boundary: [0.05, 0.5],
+    };
+
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        positive(
-            NAME,
-            &[
-                ("c", min2(g.c)),
-                ("k1", min2(g.k1)),
-                ("boundary", min2(g.boundary)),
-                ("k_lateral", g.k_lateral),
-                ("k_heading", g.k_heading),
-                ("fold_max", g.fold_max),
-            ],
-        )?;
-        non_negative(
-            NAME,
-            &[
-                ("k2", min2(g.k2)),
-                ("zeta", g.zeta),
-                ("mu1", min2(g.mu1)),
-                ("mu2", min2(g.mu2)),
-                ("max_age", g.max_age),
-            ],
-        )?;
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
         Ok(g)
     }
 
-    /// The fold's gains.
-    pub fn fold(&self) -> Fold {
-        Fold {
-            k_lateral: self.k_lateral,
-            k_heading: self.k_heading,
-            max: self.fold_max,
+    /// Every key `ftcc_smc` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range.
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            c: r.pair("c", [1.0, 12.0], Range::positive()),
+            k1: r.pair("k1", [2.0, 24.0], Range::positive()),
+            k2: r.pair("k2", [0.05, 2.0], Range::non_negative()),
+            lipschitz: Lipschitz::read(r, &Self::LIPSCHITZ),
+            consensus: ConsensusGains::read(r, &ConsensusGains::CHAPTER_4),
         }
     }
 
@@ -209,13 +147,12 @@ impl Gains {
                 self.lateral_rate(scenario)
             ));
         }
-        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
-        if !self.compensate_fading && !scenario.fading.is_empty() {
-            w.push(
-                "compensate_fading = false: faded positions are used as received, biased by δ*"
-                    .into(),
-            );
-        }
+        w.extend(consensus::feasibility(
+            scenario,
+            self.consensus.offset_frame,
+            NAME,
+        ));
+        w.extend(self.consensus.fading_warning(scenario));
         w
     }
 
@@ -230,7 +167,7 @@ impl Gains {
                 .speed()
             })
             .fold(0.0, f64::max);
-        vmax * (self.k_lateral / scenario.vehicle.l).sqrt()
+        vmax * (self.consensus.fold.k_lateral / scenario.vehicle.l).sqrt()
     }
 }
 
@@ -255,13 +192,7 @@ impl FtccSmc {
     /// The law with explicit gains (the rest from `scenario`: nominal car, path, leader kind,
     /// `control.baseline`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let consensus = Consensus::for_scenario(
-            scenario,
-            gains.offset_frame,
-            gains.fold(),
-            gains.max_age,
-            gains.predict,
-        );
+        let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         Self {
             me,
             gains,
@@ -280,7 +211,7 @@ impl FtccSmc {
 impl Law for FtccSmc {
     fn step(&mut self, input: &Input) -> Output {
         let g = &self.gains;
-        let e = self.consensus.errors(input, g.compensate_fading);
+        let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let c = Vector2::new(g.c[0], g.c[1]);
         let s = e.e2 + c.component_mul(&e.e1);
         let w = if e.weight > 0.0 { e.weight } else { 1.0 };
@@ -289,9 +220,10 @@ impl Law for FtccSmc {
             let robust = if self.baseline {
                 0.0
             } else {
-                g.k2[k] + g.zeta * (g.mu1[k] * e.e1[k].abs() + g.mu2[k] * e.e2[k].abs())
+                g.k2[k] + g.lipschitz.bound(k, e.e1[k], e.e2[k])
             };
-            push[k] = -c[k] * e.e2[k] - g.k1[k] * s[k] - robust * sat(s[k], g.boundary[k]);
+            push[k] =
+                -c[k] * e.e2[k] - g.k1[k] * s[k] - robust * sat(s[k], g.lipschitz.boundary[k]);
         }
         let a = e.slot.omega_dot + push / w;
         let raw = consensus::computed_torque(&self.model, &input.meas, &a);

@@ -16,8 +16,9 @@
 //! | (leader, id 0)      | [`leader`]      | the virtual vehicle of ch. 3 / the virtual leader of ch. 4–5 |
 //!
 //! [`build`] picks the law for a vehicle, [`validate`] checks `[control.gains]` before any
-//! process exists (unknown keys are refused, naming them), and [`diagnostic_names`] names the
-//! `diag` entries a law writes, for the recorder.
+//! process exists (unknown keys are refused, naming them; every law reads its gains through the
+//! one toolkit of [`gains`], which also lists them: [`gain_keys`]), and [`diagnostic_names`]
+//! names the `diag` entries a law writes, for the recorder.
 //!
 //! Every law assumes the nominal car `scenario.vehicle`; the plant simulates the mismatched one.
 
@@ -25,8 +26,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use plant::Scenario;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, MAX_DIAG, Measured, VehicleId};
-use plant::scenario::{Control, LeaderKind};
-use serde::de::{self, DeserializeOwned, Deserializer, Visitor};
+use plant::scenario::LeaderKind;
 
 use crate::assignment::Assignment;
 use crate::error::GainsError;
@@ -37,6 +37,7 @@ pub mod dftfc;
 pub mod formation;
 pub mod ftcc_itsm;
 pub mod ftcc_smc;
+pub mod gains;
 pub mod leader;
 
 /// The laws [`build`] knows, by their `control.law` name.
@@ -172,6 +173,19 @@ pub fn diagnostic_names(law: &str) -> &'static [&'static str] {
     }
 }
 
+/// Every key of `[control.gains]` the law called `law` reads, with its default, in the order it
+/// reads them (for `dftfc`: its own, then Stage 1's); empty for an unknown law.
+pub fn gain_keys(law: &str) -> Vec<gains::GainKey> {
+    match law {
+        formation::NAME => formation::Gains::keys(),
+        dftfc::NAME => dftfc::Gains::keys(),
+        ftcc_smc::NAME => ftcc_smc::Gains::keys(),
+        ftcc_itsm::NAME => ftcc_itsm::Gains::keys(),
+        aftcc::NAME => aftcc::Gains::keys(),
+        _ => Vec::new(),
+    }
+}
+
 /// Checks `[control]` of `scenario` before anything runs: the law exists, its gains parse with
 /// no unknown key and lie in range. Returns warnings about gains that are legal but doubtful
 /// (a loop too fast for the control period, avoidance active inside the formation, …).
@@ -219,14 +233,6 @@ pub fn follower_broadcast(meas: &Measured, out: &Output, wheelbase: f64, team: u
 }
 
 /// Refuses to build follower law `law` for a vehicle that is not a follower of `scenario`.
-/// The pair's value for a range check: its smaller entry, or the first NaN or infinity, which
-/// `f64::min` would drop (NaN) or hide behind the other entry (+inf) and the check then pass.
-pub(crate) fn min2(x: [f64; 2]) -> f64 {
-    x.into_iter()
-        .find(|v| !v.is_finite())
-        .unwrap_or(x[0].min(x[1]))
-}
-
 pub(crate) fn require_follower(
     scenario: &Scenario,
     me: VehicleId,
@@ -246,73 +252,6 @@ fn unknown_law(law: &str) -> GainsError {
         law: law.into(),
         known: KNOWN_LAWS,
     }
-}
-
-/// Parses `control.gains` into the law's gains struct `G` (which must be
-/// `#[serde(deny_unknown_fields, default)]`): first every key is checked against `G`'s fields,
-/// so an unknown one is named; then each key alone, so a type error is named too.
-pub(crate) fn parse_gains<G: DeserializeOwned>(
-    law: &str,
-    control: &Control,
-) -> Result<G, GainsError> {
-    let known = field_names::<G>();
-    for key in control.gains.keys() {
-        if !known.contains(&key.as_str()) {
-            return Err(GainsError::UnknownKey {
-                law: law.into(),
-                key: key.clone(),
-                known,
-            });
-        }
-    }
-    for key in control.gains.keys() {
-        let mut one = control.gains.clone();
-        one.retain(|k, _| k == key);
-        if let Err(e) = one.try_into::<G>() {
-            return Err(GainsError::Invalid {
-                law: law.into(),
-                key: key.clone(),
-                message: e.to_string().trim().to_string(),
-            });
-        }
-    }
-    control
-        .gains
-        .clone()
-        .try_into::<G>()
-        .map_err(|e| GainsError::Invalid {
-            law: law.into(),
-            key: "*".into(),
-            message: e.to_string().trim().to_string(),
-        })
-}
-
-/// The field names serde's derive gives a struct, read by a deserializer that only listens.
-fn field_names<G: DeserializeOwned>() -> &'static [&'static str] {
-    struct Probe<'a>(&'a mut &'static [&'static str]);
-    impl<'de> Deserializer<'de> for Probe<'_> {
-        type Error = de::value::Error;
-        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
-            Err(de::Error::custom("not a struct"))
-        }
-        fn deserialize_struct<V: Visitor<'de>>(
-            self,
-            _: &'static str,
-            fields: &'static [&'static str],
-            _: V,
-        ) -> Result<V::Value, Self::Error> {
-            *self.0 = fields;
-            Err(de::Error::custom("probe"))
-        }
-        serde::forward_to_deserialize_any! {
-            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
-            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
-            ignored_any
-        }
-    }
-    let mut fields: &'static [&'static str] = &[];
-    let _ = G::deserialize(Probe(&mut fields));
-    fields
 }
 
 #[cfg(test)]
