@@ -18,6 +18,8 @@ mod ch4;
 mod ch5;
 // Every bundled scenario's states and report numbers, pinned against tests/golden/outcomes.json.
 mod golden;
+// Every gain of every law, defaults included, refused by name as NaN or ±inf by `fleet check`.
+mod gains;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);

@@ -13,8 +13,9 @@
 //! per tick, so a case is anything from white noise to long constant stretches that let
 //! integrators, observers and adaptive gains build up.
 //!
-//! Also: every number of `[control.gains]` in every bundled scenario, in turn NaN, +inf or −inf,
-//! is refused by [`control::validate`], naming the gain (the scenario's own numbers are
+//! Also: every number of `[control.gains]` in every bundled scenario, and every gain every law
+//! reads (defaults included, [`control::gain_keys`]), in turn NaN, +inf or −inf, is refused by
+//! [`control::validate`], naming the gain (the scenario's own numbers are
 //! `plant/tests/properties.rs`' business).
 //!
 //! Failure persistence is off: a case found becomes a named test here, not a regression file.
@@ -372,6 +373,65 @@ fn every_non_finite_gain_is_refused_by_name() {
         }
     }
     assert!(tried > 30, "only {tried} gains tried");
+    assert!(
+        failures.is_empty(),
+        "{} of {tried} non-finite gains not refused by name:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// Every gain every law reads — its defaults included, not only what a bundled file writes
+/// ([`control::gain_keys`]) — set to NaN, +inf and −inf, and for a two-channel gain each channel
+/// in turn NaN or ±inf beside a legal other one, is refused naming `control.gains.<key>`, on a
+/// bundled scenario of that law.
+#[test]
+fn every_gain_of_every_law_refuses_non_finite_values() {
+    let mut tried = 0;
+    let mut failures = Vec::new();
+    for law in control::KNOWN_LAWS {
+        let (name, s) = bundled()
+            .iter()
+            .find(|(_, s)| s.control.law == *law)
+            .expect("a bundled scenario per law");
+        let keys = control::gain_keys(law);
+        assert!(keys.len() >= 10, "{law}: {} keys", keys.len());
+        for g in &keys {
+            let mut values: Vec<toml::Value> = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
+                .map(toml::Value::Float)
+                .to_vec();
+            if g.channels() == 2 {
+                let other = |j: usize| {
+                    g.default
+                        .as_ref()
+                        .and_then(|d| d.as_array()?.get(j).cloned())
+                        .unwrap_or(toml::Value::Float(1.0))
+                };
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let bad = toml::Value::Float(bad);
+                    values.push(toml::Value::Array(vec![bad.clone(), other(1)]));
+                    values.push(toml::Value::Array(vec![other(0), bad]));
+                }
+            }
+            for v in values {
+                let mut t = s.clone();
+                t.control.gains.insert(g.key.to_string(), v.clone());
+                tried += 1;
+                let named = format!("control.gains.{}", g.key);
+                match control::validate(&t) {
+                    Ok(_) => failures.push(format!("{name}: {} = {v}: accepted", g.key)),
+                    Err(e) if !e.to_string().contains(&named) => {
+                        failures.push(format!("{name}: {} = {v}: refused as {e}", g.key))
+                    }
+                    Err(_) => {}
+                }
+                for f in &t.followers {
+                    assert!(control::build(&t, f.id).is_err(), "{name}: {} = {v}", g.key);
+                }
+            }
+        }
+    }
+    assert!(tried > 500, "only {tried} settings tried");
     assert!(
         failures.is_empty(),
         "{} of {tried} non-finite gains not refused by name:\n{}",
