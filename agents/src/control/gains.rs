@@ -390,6 +390,10 @@ impl<'a> Reader<'a> {
         let Some(v) = self.get(key, Kind::Choice, d) else {
             return default;
         };
+        if !v.is_str() {
+            self.fail(key, format!("expected a name (a string), got {}", shown(v)));
+            return default;
+        }
         match v.clone().try_into::<T>() {
             Ok(x) => x,
             Err(e) => {
