@@ -53,34 +53,63 @@ use crate::reference::wrap_angle;
 /// `control.law` name of this law.
 pub const NAME: &str = "aftcc";
 
-/// Names of [`Output::diag`] written by [`Aftcc`], in order. Channel `_v` is the drive (m, m/s,
-/// m/s²), `_w` the steering (rad, rad/s, rad/s²).
-pub const DIAGNOSTICS: &[&str] = &[
-    "s_v",       // 0: s of eq. 5.13, drive channel, m
-    "s_w",       // 1: s, steering channel, rad
-    "sigma_v",   // 2: σ of eq. 5.17, drive, m/s²
-    "sigma_w",   // 3: σ, steering, rad/s²
-    "switch_v",  // 4: ν of eq. 5.18, drive, m/s²
-    "switch_w",  // 5: ν, steering, rad/s²
-    "layer_v",   // 6: χ/σ, the boundary layer on |s|, drive, m (−1: σ = 0)
-    "layer_w",   // 7: χ/σ, steering, rad (−1: σ = 0)
-    "e1_v",      // 8: e1, drive, m
-    "e1_w",      // 9: e1, steering, rad
-    "e2_v",      // 10: e2 = ė1, drive, m/s
-    "e2_w",      // 11: e2, steering, rad/s
-    "eq_v",      // 12: u_eq, drive, m/s²
-    "eq_w",      // 13: u_eq, steering, rad/s²
-    "a_v",       // 14: v̇_d, m/s²
-    "a_w",       // 15: ẇ_d, rad/s²
-    "tau_drive", // 16: τ_N, drive, before saturation, N·m
-    "tau_steer", // 17: τ_N, steering, before saturation, N·m
-    "saturated", // 18: 1 drive + 2 steering
-    "lateral",   // 19: n̂·E_xy, m
-    "fold",      // 20: λ, rad
-    "weight",    // 21: W_i
-    "raw_x",     // 22: E_x of eq. 5.9, m
-    "raw_y",     // 23: E_y, m
-];
+diagnostics! {
+    /// What [`Aftcc`] logs each tick ([`Output::diag`], in this order). Channel `_v` is the
+    /// drive (m, m/s, m/s²), `_w` the steering (rad, rad/s, rad/s²).
+    pub struct Diagnostics {
+        /// s of eq. 5.13, drive channel, m.
+        s_v,
+        /// s, steering channel, rad.
+        s_w,
+        /// σ of eq. 5.17, drive, m/s².
+        sigma_v,
+        /// σ, steering, rad/s².
+        sigma_w,
+        /// ν of eq. 5.18, drive, m/s².
+        switch_v,
+        /// ν, steering, rad/s².
+        switch_w,
+        /// χ/σ, the boundary layer on |s|, drive, m (−1: σ = 0).
+        layer_v,
+        /// χ/σ, steering, rad (−1: σ = 0).
+        layer_w,
+        /// e1, drive, m.
+        e1_v,
+        /// e1, steering, rad.
+        e1_w,
+        /// e2 = ė1, drive, m/s.
+        e2_v,
+        /// e2, steering, rad/s.
+        e2_w,
+        /// u_eq, drive, m/s².
+        eq_v,
+        /// u_eq, steering, rad/s².
+        eq_w,
+        /// v̇_d, m/s².
+        a_v,
+        /// ẇ_d, rad/s².
+        a_w,
+        /// τ_N, drive, before saturation, N·m.
+        tau_drive,
+        /// τ_N, steering, before saturation, N·m.
+        tau_steer,
+        /// 1 drive + 2 steering.
+        saturated,
+        /// n̂·E_xy, m.
+        lateral,
+        /// λ, rad.
+        fold,
+        /// W_i.
+        weight,
+        /// E_x of eq. 5.9, m.
+        raw_x,
+        /// E_y, m.
+        raw_y,
+    }
+}
+
+/// Names of [`Output::diag`] written by [`Aftcc`], in order.
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `aftcc`, read from `[control.gains]`; every key is optional. Per-channel pairs are
 /// [drive, steering]. The drive channel's defaults are the thesis' printed numbers (section
@@ -507,34 +536,33 @@ impl Law for Aftcc {
             reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
             ..Default::default()
         };
-        let diag = [
-            s.x,
-            s.y,
-            sigma_now.x,
-            sigma_now.y,
-            nu.x,
-            nu.y,
-            layer.x,
-            layer.y,
-            e.e1.x,
-            e.e1.y,
-            e.e2.x,
-            e.e2.y,
-            eq.x,
-            eq.y,
-            a.x,
-            a.y,
-            raw.x,
-            raw.y,
+        let diag = Diagnostics {
+            s_v: s.x,
+            s_w: s.y,
+            sigma_v: sigma_now.x,
+            sigma_w: sigma_now.y,
+            switch_v: nu.x,
+            switch_w: nu.y,
+            layer_v: layer.x,
+            layer_w: layer.y,
+            e1_v: e.e1.x,
+            e1_w: e.e1.y,
+            e2_v: e.e2.x,
+            e2_w: e.e2.y,
+            eq_v: eq.x,
+            eq_w: eq.y,
+            a_v: a.x,
+            a_w: a.y,
+            tau_drive: raw.x,
+            tau_steer: raw.y,
             saturated,
-            e.lateral,
-            e.fold,
-            e.weight,
-            e.raw.xy.x,
-            e.raw.xy.y,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            lateral: e.lateral,
+            fold: e.fold,
+            weight: e.weight,
+            raw_x: e.raw.xy.x,
+            raw_y: e.raw.xy.y,
+        };
+        out.diag = diag.to_wire();
         out
     }
 

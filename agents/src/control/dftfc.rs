@@ -38,7 +38,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use nalgebra::{Point2, Vector2};
 use plant::Scenario;
 use plant::VehicleParams;
-use plant::bus::{Broadcast, EventKind, LEADER, Level, MAX_DIAG, VehicleId};
+use plant::bus::{Broadcast, EventKind, LEADER, Level, VehicleId};
 use plant::scenario::{Control, FaultKind, LeaderKind, Path2, Pattern};
 
 use super::formation::{self, Formation};
@@ -52,33 +52,62 @@ use crate::reference::evaluate;
 /// `control.law` name of this law.
 pub const NAME: &str = "dftfc";
 
+diagnostics! {
+    /// What [`Dftfc`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// measured rear axle − slot, along the slot heading, m.
+        err_along,
+        /// … across (left positive), m.
+        err_cross,
+        /// desired speed (Stage 1), m/s.
+        v_d,
+        /// desired steering rate (Stage 1), rad/s.
+        w_d,
+        /// feed-forward v̇_d, m/s².
+        vdot_d,
+        /// v̂, HOSM estimate, m/s.
+        v_hat,
+        /// ŵ, rad/s.
+        w_hat,
+        /// e = v̂ − v_d (eq. 3.26), m/s.
+        e_v,
+        /// ŵ − w_d, rad/s.
+        e_w,
+        /// β ∫ sign e_v (eq. 3.30), m/s².
+        sta_int_v,
+        /// β ∫ sign e_w, rad/s².
+        sta_int_w,
+        /// τ₁ before saturation, N·m.
+        tau_drive,
+        /// τ₂ before saturation, N·m.
+        tau_steer,
+        /// 1 drive saturated + 2 steering saturated.
+        saturated,
+        /// χ̃ = v − v̂ (eq. 3.18), m/s.
+        innov_v,
+        /// w − ŵ, rad/s.
+        innov_w,
+        /// ξ, equivalent injection, unfiltered (eq. 3.20), m/s².
+        inj_v,
+        /// … rad/s².
+        inj_w,
+        /// r (eq. 3.23).
+        residual,
+        /// 0 healthy, 1 detected, 2 partial, 3 excluded (Algorithm 3.1).
+        severity,
+        /// Γ₁ = r Δϑ̂₁ (eq. 3.31), N·m.
+        gamma_drive,
+        /// Γ₂, N·m.
+        gamma_steer,
+        /// κ = θ̇, the formation's time scale.
+        speed_factor,
+        /// distance to the nearest car heard, m (−1: none).
+        min_distance,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`Dftfc`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "err_along",    // 0: measured rear axle − slot, along the slot heading, m
-    "err_cross",    // 1: … across (left positive), m
-    "v_d",          // 2: desired speed (Stage 1), m/s
-    "w_d",          // 3: desired steering rate (Stage 1), rad/s
-    "vdot_d",       // 4: feed-forward v̇_d, m/s²
-    "v_hat",        // 5: v̂, HOSM estimate, m/s
-    "w_hat",        // 6: ŵ, rad/s
-    "e_v",          // 7: e = v̂ − v_d (eq. 3.26), m/s
-    "e_w",          // 8: ŵ − w_d, rad/s
-    "sta_int_v",    // 9: β ∫ sign e_v (eq. 3.30), m/s²
-    "sta_int_w",    // 10: β ∫ sign e_w, rad/s²
-    "tau_drive",    // 11: τ₁ before saturation, N·m
-    "tau_steer",    // 12: τ₂ before saturation, N·m
-    "saturated",    // 13: 1 drive saturated + 2 steering saturated
-    "innov_v",      // 14: χ̃ = v − v̂ (eq. 3.18), m/s
-    "innov_w",      // 15: w − ŵ, rad/s
-    "inj_v",        // 16: ξ, equivalent injection, unfiltered (eq. 3.20), m/s²
-    "inj_w",        // 17: … rad/s²
-    "residual",     // 18: r (eq. 3.23)
-    "severity",     // 19: 0 healthy, 1 detected, 2 partial, 3 excluded (Algorithm 3.1)
-    "gamma_drive",  // 20: Γ₁ = r Δϑ̂₁ (eq. 3.31), N·m
-    "gamma_steer",  // 21: Γ₂, N·m
-    "speed_factor", // 22: κ = θ̇, the formation's time scale
-    "min_distance", // 23: distance to the nearest car heard, m (−1: none)
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `dftfc` proper, read from `[control.gains]` (every key optional). The keys of
 /// [`formation::Gains`] are accepted beside them and configure Stage 1.
@@ -533,22 +562,6 @@ pub struct Dftfc {
     health: f64,
 }
 
-/// The entry called `name` of a `formation` output's diagnostics.
-fn stage1_diag(out: &Output, name: &str) -> f64 {
-    formation::DIAGNOSTICS
-        .iter()
-        .position(|n| *n == name)
-        .map_or(f64::NAN, |k| out.diag[k])
-}
-
-/// Index of `name` in [`DIAGNOSTICS`].
-fn slot_of(name: &str) -> usize {
-    DIAGNOSTICS
-        .iter()
-        .position(|n| *n == name)
-        .expect("a dftfc diagnostic")
-}
-
 impl Dftfc {
     /// The law of follower `me` in `scenario`.
     pub fn new(scenario: &Scenario, me: VehicleId) -> Result<Self, GainsError> {
@@ -863,45 +876,46 @@ impl Dftfc {
     /// where it is.
     fn excluded_output(&self, input: &Input, events: Vec<LawEvent>) -> Output {
         let m = input.meas;
-        let mut out = Output {
+        let diag = Diagnostics {
+            severity: Diagnosis::Excluded { at: 0.0 }.code(),
+            speed_factor: self.kappa,
+            min_distance: -1.0,
+            ..Default::default()
+        };
+        Output {
             tau: [0.0; 2],
             motors_on: false,
             health: 0.0,
             fault_estimate: [self.fault.x, self.fault.y],
             slot: -1,
             reference: [m.x, m.y, m.phi],
+            diag: diag.to_wire(),
             events,
             ..Default::default()
-        };
-        out.diag[slot_of("severity")] = Diagnosis::Excluded { at: 0.0 }.code();
-        out.diag[slot_of("speed_factor")] = self.kappa;
-        out.diag[slot_of("min_distance")] = -1.0;
-        out
+        }
     }
 
     /// `control.baseline`: Stage 1 alone, its diagnostics renamed.
     fn baseline_step(&mut self, input: &Input) -> Output {
-        let mut out = self.stage1.step(input);
-        let mut diag = [0.0; MAX_DIAG];
-        for (mine, theirs) in [
-            ("err_along", "err_along"),
-            ("err_cross", "err_cross"),
-            ("v_d", "v_d"),
-            ("w_d", "w_d"),
-            ("vdot_d", "vdot_d"),
-            ("e_v", "e_v"),
-            ("e_w", "e_w"),
-            ("tau_drive", "tau_drive"),
-            ("tau_steer", "tau_steer"),
-            ("saturated", "saturated"),
-            ("min_distance", "min_distance"),
-        ] {
-            diag[slot_of(mine)] = stage1_diag(&out, theirs);
-        }
-        diag[slot_of("speed_factor")] = 1.0;
-        diag[slot_of("v_hat")] = input.meas.v;
-        diag[slot_of("w_hat")] = input.meas.w;
-        out.diag = diag;
+        let (mut out, d) = self.stage1.step_with_diagnostics(input);
+        let diag = Diagnostics {
+            err_along: d.err_along,
+            err_cross: d.err_cross,
+            v_d: d.v_d,
+            w_d: d.w_d,
+            vdot_d: d.vdot_d,
+            v_hat: input.meas.v,
+            w_hat: input.meas.w,
+            e_v: d.e_v,
+            e_w: d.e_w,
+            tau_drive: d.tau_drive,
+            tau_steer: d.tau_steer,
+            saturated: d.saturated,
+            speed_factor: 1.0,
+            min_distance: d.min_distance,
+            ..Default::default()
+        };
+        out.diag = diag.to_wire();
         out
     }
 }
@@ -990,22 +1004,15 @@ impl Law for Dftfc {
             })
             .collect();
         let offset = self.offsets.get(&self.me).copied().unwrap_or(input.offset);
-        let out1 = self.stage1.step(&Input {
+        let (out1, stage1) = self.stage1.step_with_diagnostics(&Input {
             offset,
             leader: Some(&leader),
             neighbours: &neighbours,
             ..*input
         });
         events.extend(out1.events.iter().cloned());
-        let (v_d, w_d, vdot_d) = (
-            stage1_diag(&out1, "v_d"),
-            stage1_diag(&out1, "w_d"),
-            stage1_diag(&out1, "vdot_d"),
-        );
-        let err = (
-            stage1_diag(&out1, "err_along"),
-            stage1_diag(&out1, "err_cross"),
-        );
+        let (v_d, w_d, vdot_d) = (stage1.v_d, stage1.w_d, stage1.vdot_d);
+        let err = (stage1.err_along, stage1.err_cross);
 
         // 5. The observer.
         let est = self.observer.update(Vector2::new(m.v, m.w), m.psi);
@@ -1109,34 +1116,33 @@ impl Law for Dftfc {
             assignment: solved,
             ..Default::default()
         };
-        let diag = [
-            err.0,
-            err.1,
+        let diag = Diagnostics {
+            err_along: err.0,
+            err_cross: err.1,
             v_d,
             w_d,
             vdot_d,
-            omega.x,
-            omega.y,
-            e.x,
-            e.y,
-            nu.x,
-            nu.y,
-            raw[0],
-            raw[1],
+            v_hat: omega.x,
+            w_hat: omega.y,
+            e_v: e.x,
+            e_w: e.y,
+            sta_int_v: nu.x,
+            sta_int_w: nu.y,
+            tau_drive: raw[0],
+            tau_steer: raw[1],
             saturated,
-            est.innovation.x,
-            est.innovation.y,
-            est.injection.x,
-            est.injection.y,
-            f64::from(u8::from(residual)),
-            self.diagnosis.code(),
-            gamma.x,
-            gamma.y,
-            kappa_used,
-            stage1_diag(&out1, "min_distance"),
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            innov_v: est.innovation.x,
+            innov_w: est.innovation.y,
+            inj_v: est.injection.x,
+            inj_w: est.injection.y,
+            residual: f64::from(u8::from(residual)),
+            severity: self.diagnosis.code(),
+            gamma_drive: gamma.x,
+            gamma_steer: gamma.y,
+            speed_factor: kappa_used,
+            min_distance: stage1.min_distance,
+        };
+        out.diag = diag.to_wire();
         out
     }
 
@@ -1156,7 +1162,7 @@ mod tests {
     use crate::runtime::Agent;
     use approx::assert_relative_eq;
     use plant::Sim;
-    use plant::bus::{Event, LinkSample, Measured};
+    use plant::bus::{Event, LinkSample, MAX_DIAG, Measured};
     use std::path::Path;
 
     fn scenario(extra: &str) -> Scenario {
@@ -1625,7 +1631,10 @@ mod tests {
             (a.tau, a.reference, a.health),
             (b.tau, b.reference, b.health)
         );
-        assert_eq!(a.diag[slot_of("v_d")], stage1_diag(&b, "v_d"));
+        assert_eq!(
+            Diagnostics::from_wire(&a.diag).v_d,
+            formation::Diagnostics::from_wire(&b.diag).v_d
+        );
         assert!(
             control::validate(&s)
                 .unwrap()

@@ -55,31 +55,58 @@ use crate::reference::{evaluate, heading_of, wrap_angle};
 /// `control.law` name of this law.
 pub const NAME: &str = "formation";
 
+diagnostics! {
+    /// What [`Formation`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// Rear axle − slot, along the slot heading, m.
+        err_along,
+        /// … across (left positive), m.
+        err_cross,
+        /// φ − φ_s, rad.
+        err_heading,
+        /// Consensus error c = b_i p̃_i + Σ a_ij (p̃_i − p̃_j), along, m.
+        cons_along,
+        /// c, across, m.
+        cons_cross,
+        /// Commanded velocity of the look-ahead point, world x, m/s.
+        u_x,
+        /// … world y, m/s.
+        u_y,
+        /// Collision-avoidance part of u, world x, m/s.
+        avoid_x,
+        /// … world y, m/s.
+        avoid_y,
+        /// Desired speed, m/s.
+        v_d,
+        /// Desired yaw rate, rad/s.
+        phidot_d,
+        /// Desired steering angle, rad.
+        psi_d,
+        /// Desired steering rate, rad/s.
+        w_d,
+        /// Feed-forward v̇_d, m/s².
+        vdot_d,
+        /// v − v_d, m/s.
+        e_v,
+        /// w − w_d, rad/s.
+        e_w,
+        /// τ₁ before saturation, N·m.
+        tau_drive,
+        /// τ₂ before saturation, N·m.
+        tau_steer,
+        /// 1 drive saturated + 2 steering saturated.
+        saturated,
+        /// Distance to the nearest car heard, m (−1: none).
+        min_distance,
+        /// Vehicles in the consensus sum, leader included.
+        n_consensus,
+        /// Age of the leader broadcast heard, s (−1: not heard).
+        leader_age,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`Formation`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "err_along",    // 0: rear axle − slot, along the slot heading, m
-    "err_cross",    // 1: rear axle − slot, across (left positive), m
-    "err_heading",  // 2: φ − φ_s, rad
-    "cons_along",   // 3: consensus error c = b_i p̃_i + Σ a_ij (p̃_i − p̃_j), along, m
-    "cons_cross",   // 4: c, across, m
-    "u_x",          // 5: commanded velocity of the look-ahead point, world x, m/s
-    "u_y",          // 6: … world y, m/s
-    "avoid_x",      // 7: collision-avoidance part of u, world x, m/s
-    "avoid_y",      // 8: … world y, m/s
-    "v_d",          // 9: desired speed, m/s
-    "phidot_d",     // 10: desired yaw rate, rad/s
-    "psi_d",        // 11: desired steering angle, rad
-    "w_d",          // 12: desired steering rate, rad/s
-    "vdot_d",       // 13: feed-forward v̇_d, m/s²
-    "e_v",          // 14: v − v_d, m/s
-    "e_w",          // 15: w − w_d, rad/s
-    "tau_drive",    // 16: τ₁ before saturation, N·m
-    "tau_steer",    // 17: τ₂ before saturation, N·m
-    "saturated",    // 18: 1 drive saturated + 2 steering saturated
-    "min_distance", // 19: distance to the nearest car heard, m (−1: none)
-    "n_consensus",  // 20: vehicles in the consensus sum, leader included
-    "leader_age",   // 21: age of the leader broadcast heard, s (−1: not heard)
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `formation`, read from `[control.gains]` ([`Gains::read`]); every key is optional.
 #[derive(Debug, Clone, PartialEq)]
@@ -468,8 +495,10 @@ impl Formation {
     }
 }
 
-impl Law for Formation {
-    fn step(&mut self, input: &Input) -> Output {
+impl Formation {
+    /// One tick of the law, its internals typed as well as on the wire (`Output::diag`): what
+    /// `dftfc` reads of its Stage 1, by field.
+    pub fn step_with_diagnostics(&mut self, input: &Input) -> (Output, Diagnostics) {
         let m = input.meas;
         let (t, dt) = (input.t, input.dt);
         let d = self.gains.look_ahead;
@@ -620,33 +649,38 @@ impl Law for Formation {
             events,
             ..Default::default()
         };
-        let diag = [
-            err.dot(&t_s),
-            err.dot(&n_s),
-            wrap_angle(m.phi - slot.heading),
-            c_along,
-            c_cross,
-            u.x,
-            u.y,
-            avoid.x,
-            avoid.y,
+        let diag = Diagnostics {
+            err_along: err.dot(&t_s),
+            err_cross: err.dot(&n_s),
+            err_heading: wrap_angle(m.phi - slot.heading),
+            cons_along: c_along,
+            cons_cross: c_cross,
+            u_x: u.x,
+            u_y: u.y,
+            avoid_x: avoid.x,
+            avoid_y: avoid.y,
             v_d,
             phidot_d,
             psi_d,
             w_d,
             vdot_d,
-            e.x,
-            e.y,
-            raw[0],
-            raw[1],
+            e_v: e.x,
+            e_w: e.y,
+            tau_drive: raw[0],
+            tau_steer: raw[1],
             saturated,
-            nearest.map_or(-1.0, |(x, _)| x),
-            f64::from(n_cons),
+            min_distance: nearest.map_or(-1.0, |(x, _)| x),
+            n_consensus: f64::from(n_cons),
             leader_age,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
-        out
+        };
+        out.diag = diag.to_wire();
+        (out, diag)
+    }
+}
+
+impl Law for Formation {
+    fn step(&mut self, input: &Input) -> Output {
+        self.step_with_diagnostics(input).0
     }
 
     fn reset(&mut self) {

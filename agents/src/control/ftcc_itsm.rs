@@ -42,33 +42,62 @@ use crate::error::GainsError;
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_itsm";
 
+diagnostics! {
+    /// What [`FtccItsm`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// e1, drive channel, m.
+        e1_v,
+        /// e1, steering channel, rad.
+        e1_w,
+        /// e2 = ė1, drive channel, m/s.
+        e2_v,
+        /// e2, steering channel, rad/s.
+        e2_w,
+        /// s of eq. 4.33, drive, m/s.
+        s_v,
+        /// s, steering, rad/s.
+        s_w,
+        /// the integral of eq. 4.33, drive, m/s.
+        int_v,
+        /// … steering, rad/s.
+        int_w,
+        /// n̂·E_xy, m.
+        lateral,
+        /// E_φ, heading sum over faded headings, logged only (not used), rad.
+        heading,
+        /// λ, rad.
+        fold,
+        /// E_x of eq. 4.10, m.
+        raw_x,
+        /// E_y, m.
+        raw_y,
+        /// E_ψ, rad.
+        raw_psi,
+        /// v̇_d, m/s².
+        a_v,
+        /// ẇ_d, rad/s².
+        a_w,
+        /// τ_ϑ, the bound term, drive, N·m (before 1/(1 − γ_max)).
+        theta_drive,
+        /// … steering, N·m.
+        theta_steer,
+        /// τ_N, drive, before saturation, N·m.
+        tau_drive,
+        /// τ_N, steering, before saturation, N·m.
+        tau_steer,
+        /// 1 drive + 2 steering.
+        saturated,
+        /// W_i.
+        weight,
+        /// ψ_S, rad.
+        psi_ref,
+        /// v_S, m/s.
+        v_ref,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`FtccItsm`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "e1_v",        // 0: e1, drive channel, m
-    "e1_w",        // 1: e1, steering channel, rad
-    "e2_v",        // 2: e2 = ė1, drive channel, m/s
-    "e2_w",        // 3: e2, steering channel, rad/s
-    "s_v",         // 4: s of eq. 4.33, drive, m/s
-    "s_w",         // 5: s, steering, rad/s
-    "int_v",       // 6: the integral of eq. 4.33, drive, m/s
-    "int_w",       // 7: … steering, rad/s
-    "lateral",     // 8: n̂·E_xy, m
-    "heading",     // 9: E_φ, heading sum over faded headings, logged only (not used), rad
-    "fold",        // 10: λ, rad
-    "raw_x",       // 11: E_x of eq. 4.10, m
-    "raw_y",       // 12: E_y, m
-    "raw_psi",     // 13: E_ψ, rad
-    "a_v",         // 14: v̇_d, m/s²
-    "a_w",         // 15: ẇ_d, rad/s²
-    "theta_drive", // 16: τ_ϑ, the bound term, drive, N·m (before 1/(1 − γ_max))
-    "theta_steer", // 17: … steering, N·m
-    "tau_drive",   // 18: τ_N, drive, before saturation, N·m
-    "tau_steer",   // 19: τ_N, steering, before saturation, N·m
-    "saturated",   // 20: 1 drive + 2 steering
-    "weight",      // 21: W_i
-    "psi_ref",     // 22: ψ_S, rad
-    "v_ref",       // 23: v_S, m/s
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `ftcc_itsm`, read from `[control.gains]`; every key is optional. The thesis prints
 /// none; the defaults are the ones `scenarios/ch4-fading-faults.toml` was tuned with.
@@ -399,34 +428,33 @@ impl Law for FtccItsm {
             reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
             ..Default::default()
         };
-        let diag = [
-            e.e1.x,
-            e.e1.y,
-            e.e2.x,
-            e.e2.y,
-            s.x,
-            s.y,
-            self.integral.x,
-            self.integral.y,
-            e.lateral,
-            e.raw.phi,
-            e.fold,
-            e.raw.xy.x,
-            e.raw.xy.y,
-            e.raw.psi,
-            a.x,
-            a.y,
-            theta.x,
-            theta.y,
-            raw.x,
-            raw.y,
+        let diag = Diagnostics {
+            e1_v: e.e1.x,
+            e1_w: e.e1.y,
+            e2_v: e.e2.x,
+            e2_w: e.e2.y,
+            s_v: s.x,
+            s_w: s.y,
+            int_v: self.integral.x,
+            int_w: self.integral.y,
+            lateral: e.lateral,
+            heading: e.raw.phi,
+            fold: e.fold,
+            raw_x: e.raw.xy.x,
+            raw_y: e.raw.xy.y,
+            raw_psi: e.raw.psi,
+            a_v: a.x,
+            a_w: a.y,
+            theta_drive: theta.x,
+            theta_steer: theta.y,
+            tau_drive: raw.x,
+            tau_steer: raw.y,
             saturated,
-            e.weight,
-            e.slot.psi,
-            e.slot.omega.x,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            weight: e.weight,
+            psi_ref: e.slot.psi,
+            v_ref: e.slot.omega.x,
+        };
+        out.diag = diag.to_wire();
         out
     }
 

@@ -36,33 +36,62 @@ use crate::error::GainsError;
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_smc";
 
+diagnostics! {
+    /// What [`FtccSmc`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// e1, drive channel: t̂·E_xy, m.
+        e1_v,
+        /// e1, steering channel: E_ψ + λ, rad.
+        e1_w,
+        /// e2 = ė1, drive channel, m/s.
+        e2_v,
+        /// e2, steering channel, rad/s.
+        e2_w,
+        /// s = e2 + C e1, drive, m/s.
+        s_v,
+        /// s, steering, rad/s.
+        s_w,
+        /// n̂·E_xy, lateral consensus error, m.
+        lateral,
+        /// E_φ, heading sum over faded headings, logged only (not used), rad.
+        heading,
+        /// λ, rad.
+        fold,
+        /// E_x of eq. 4.10, m.
+        raw_x,
+        /// E_y, m.
+        raw_y,
+        /// E_ψ, rad.
+        raw_psi,
+        /// E_v, m/s.
+        raw_v,
+        /// E_w, rad/s.
+        raw_w,
+        /// v̇_d, m/s².
+        a_v,
+        /// ẇ_d, rad/s².
+        a_w,
+        /// τ₁ before saturation, N·m.
+        tau_drive,
+        /// τ₂ before saturation, N·m.
+        tau_steer,
+        /// 1 drive + 2 steering.
+        saturated,
+        /// W_i = b_i + Σ a_ij heard.
+        weight,
+        /// vehicles in the sums, leader included.
+        n_consensus,
+        /// ψ_S, the slot's steering angle, rad.
+        psi_ref,
+        /// v_S, the slot's speed, m/s.
+        v_ref,
+        /// age of the leader's broadcast, s (−1: not heard).
+        leader_age,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`FtccSmc`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "e1_v",        // 0: e1, drive channel: t̂·E_xy, m
-    "e1_w",        // 1: e1, steering channel: E_ψ + λ, rad
-    "e2_v",        // 2: e2 = ė1, drive channel, m/s
-    "e2_w",        // 3: e2, steering channel, rad/s
-    "s_v",         // 4: s = e2 + C e1, drive, m/s
-    "s_w",         // 5: s, steering, rad/s
-    "lateral",     // 6: n̂·E_xy, lateral consensus error, m
-    "heading",     // 7: E_φ, heading sum over faded headings, logged only (not used), rad
-    "fold",        // 8: λ, rad
-    "raw_x",       // 9: E_x of eq. 4.10, m
-    "raw_y",       // 10: E_y, m
-    "raw_psi",     // 11: E_ψ, rad
-    "raw_v",       // 12: E_v, m/s
-    "raw_w",       // 13: E_w, rad/s
-    "a_v",         // 14: v̇_d, m/s²
-    "a_w",         // 15: ẇ_d, rad/s²
-    "tau_drive",   // 16: τ₁ before saturation, N·m
-    "tau_steer",   // 17: τ₂ before saturation, N·m
-    "saturated",   // 18: 1 drive + 2 steering
-    "weight",      // 19: W_i = b_i + Σ a_ij heard
-    "n_consensus", // 20: vehicles in the sums, leader included
-    "psi_ref",     // 21: ψ_S, the slot's steering angle, rad
-    "v_ref",       // 22: v_S, the slot's speed, m/s
-    "leader_age",  // 23: age of the leader's broadcast, s (−1: not heard)
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `ftcc_smc`, read from `[control.gains]` ([`Gains::read`]); every key is optional.
 /// The thesis prints no gains for chapter 4; the defaults are the ones
@@ -238,34 +267,33 @@ impl Law for FtccSmc {
             reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
             ..Default::default()
         };
-        let diag = [
-            e.e1.x,
-            e.e1.y,
-            e.e2.x,
-            e.e2.y,
-            s.x,
-            s.y,
-            e.lateral,
-            e.raw.phi,
-            e.fold,
-            e.raw.xy.x,
-            e.raw.xy.y,
-            e.raw.psi,
-            e.raw.v,
-            e.raw.w,
-            a.x,
-            a.y,
-            raw.x,
-            raw.y,
+        let diag = Diagnostics {
+            e1_v: e.e1.x,
+            e1_w: e.e1.y,
+            e2_v: e.e2.x,
+            e2_w: e.e2.y,
+            s_v: s.x,
+            s_w: s.y,
+            lateral: e.lateral,
+            heading: e.raw.phi,
+            fold: e.fold,
+            raw_x: e.raw.xy.x,
+            raw_y: e.raw.xy.y,
+            raw_psi: e.raw.psi,
+            raw_v: e.raw.v,
+            raw_w: e.raw.w,
+            a_v: a.x,
+            a_w: a.y,
+            tau_drive: raw.x,
+            tau_steer: raw.y,
             saturated,
-            e.weight,
-            f64::from(e.terms),
-            e.slot.psi,
-            e.slot.omega.x,
-            e.leader_age,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            weight: e.weight,
+            n_consensus: f64::from(e.terms),
+            psi_ref: e.slot.psi,
+            v_ref: e.slot.omega.x,
+            leader_age: e.leader_age,
+        };
+        out.diag = diag.to_wire();
         out
     }
 

@@ -12,16 +12,28 @@ use crate::reference::{PathState, evaluate};
 /// [`Law::name`] of the virtual leader.
 pub const NAME: &str = "leader";
 
+diagnostics! {
+    /// What [`VirtualLeader`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// x, m.
+        x_ref,
+        /// y, m.
+        y_ref,
+        /// θ = atan2(ẏ, ẋ), rad.
+        heading_ref,
+        /// |(ẋ, ẏ)|, m/s.
+        speed_ref,
+        /// θ̇, rad/s.
+        heading_rate_ref,
+        /// ẍ, m/s².
+        ax_ref,
+        /// ÿ, m/s².
+        ay_ref,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`VirtualLeader`].
-pub const DIAGNOSTICS: &[&str] = &[
-    "x_ref",            // x, m
-    "y_ref",            // y, m
-    "heading_ref",      // θ = atan2(ẏ, ẋ), rad
-    "speed_ref",        // |(ẋ, ẏ)|, m/s
-    "heading_rate_ref", // θ̇, rad/s
-    "ax_ref",           // ẍ, m/s²
-    "ay_ref",           // ÿ, m/s²
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// What the virtual leader broadcasts at time t: its reference pose (x, y, φ = path heading),
 /// v = path speed, vel and acc the path's world velocity and acceleration; health 1, ψ = w = 0,
@@ -68,26 +80,25 @@ impl VirtualLeader {
 impl Law for VirtualLeader {
     fn step(&mut self, input: &Input) -> Output {
         let s = evaluate(&self.path, input.t);
-        let mut out = Output {
+        Output {
             tau: [0.0; 2],
             // Nothing to switch off: a virtual vehicle never fails.
             motors_on: true,
             health: 1.0,
             slot: -1,
             reference: [s.pos.x, s.pos.y, s.heading],
+            diag: Diagnostics {
+                x_ref: s.pos.x,
+                y_ref: s.pos.y,
+                heading_ref: s.heading,
+                speed_ref: s.speed(),
+                heading_rate_ref: s.heading_rate,
+                ax_ref: s.acc.x,
+                ay_ref: s.acc.y,
+            }
+            .to_wire(),
             ..Default::default()
-        };
-        let d = [
-            s.pos.x,
-            s.pos.y,
-            s.heading,
-            s.speed(),
-            s.heading_rate,
-            s.acc.x,
-            s.acc.y,
-        ];
-        out.diag[..d.len()].copy_from_slice(&d);
-        out
+        }
     }
 
     fn reset(&mut self) {}

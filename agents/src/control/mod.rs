@@ -31,6 +31,9 @@ use plant::scenario::LeaderKind;
 use crate::assignment::Assignment;
 use crate::error::GainsError;
 
+#[macro_use]
+mod diag;
+
 pub mod aftcc;
 pub mod consensus;
 pub mod dftfc;
@@ -410,5 +413,171 @@ mod tests {
             1.2 * 1.2 * 0.1f64.tan() / 0.2,
             epsilon = 1e-12
         );
+    }
+
+    /// The names and their order are the log's schemas (`/agents/*/diagnostics`): pinned as
+    /// they were before the diagnostics became typed.
+    #[test]
+    fn diagnostic_names_are_pinned() {
+        let pinned: &[(&str, &[&str])] = &[
+            (
+                "formation",
+                &[
+                    "err_along",
+                    "err_cross",
+                    "err_heading",
+                    "cons_along",
+                    "cons_cross",
+                    "u_x",
+                    "u_y",
+                    "avoid_x",
+                    "avoid_y",
+                    "v_d",
+                    "phidot_d",
+                    "psi_d",
+                    "w_d",
+                    "vdot_d",
+                    "e_v",
+                    "e_w",
+                    "tau_drive",
+                    "tau_steer",
+                    "saturated",
+                    "min_distance",
+                    "n_consensus",
+                    "leader_age",
+                ],
+            ),
+            (
+                "dftfc",
+                &[
+                    "err_along",
+                    "err_cross",
+                    "v_d",
+                    "w_d",
+                    "vdot_d",
+                    "v_hat",
+                    "w_hat",
+                    "e_v",
+                    "e_w",
+                    "sta_int_v",
+                    "sta_int_w",
+                    "tau_drive",
+                    "tau_steer",
+                    "saturated",
+                    "innov_v",
+                    "innov_w",
+                    "inj_v",
+                    "inj_w",
+                    "residual",
+                    "severity",
+                    "gamma_drive",
+                    "gamma_steer",
+                    "speed_factor",
+                    "min_distance",
+                ],
+            ),
+            (
+                "ftcc_smc",
+                &[
+                    "e1_v",
+                    "e1_w",
+                    "e2_v",
+                    "e2_w",
+                    "s_v",
+                    "s_w",
+                    "lateral",
+                    "heading",
+                    "fold",
+                    "raw_x",
+                    "raw_y",
+                    "raw_psi",
+                    "raw_v",
+                    "raw_w",
+                    "a_v",
+                    "a_w",
+                    "tau_drive",
+                    "tau_steer",
+                    "saturated",
+                    "weight",
+                    "n_consensus",
+                    "psi_ref",
+                    "v_ref",
+                    "leader_age",
+                ],
+            ),
+            (
+                "ftcc_itsm",
+                &[
+                    "e1_v",
+                    "e1_w",
+                    "e2_v",
+                    "e2_w",
+                    "s_v",
+                    "s_w",
+                    "int_v",
+                    "int_w",
+                    "lateral",
+                    "heading",
+                    "fold",
+                    "raw_x",
+                    "raw_y",
+                    "raw_psi",
+                    "a_v",
+                    "a_w",
+                    "theta_drive",
+                    "theta_steer",
+                    "tau_drive",
+                    "tau_steer",
+                    "saturated",
+                    "weight",
+                    "psi_ref",
+                    "v_ref",
+                ],
+            ),
+            (
+                "aftcc",
+                &[
+                    "s_v",
+                    "s_w",
+                    "sigma_v",
+                    "sigma_w",
+                    "switch_v",
+                    "switch_w",
+                    "layer_v",
+                    "layer_w",
+                    "e1_v",
+                    "e1_w",
+                    "e2_v",
+                    "e2_w",
+                    "eq_v",
+                    "eq_w",
+                    "a_v",
+                    "a_w",
+                    "tau_drive",
+                    "tau_steer",
+                    "saturated",
+                    "lateral",
+                    "fold",
+                    "weight",
+                    "raw_x",
+                    "raw_y",
+                ],
+            ),
+            (
+                "leader",
+                &[
+                    "x_ref",
+                    "y_ref",
+                    "heading_ref",
+                    "speed_ref",
+                    "heading_rate_ref",
+                    "ax_ref",
+                    "ay_ref",
+                ],
+            ),
+        ];
+        for (law, names) in pinned {
+            assert_eq!(diagnostic_names(law), *names, "{law}");
+        }
     }
 }
