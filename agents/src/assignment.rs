@@ -164,22 +164,17 @@ mod tests {
         out
     }
 
-    /// A small deterministic generator (splitmix64).
-    fn rng(seed: &mut u64) -> f64 {
-        *seed = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = *seed;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
+    /// Domain of this test's keyed random stream ("agents/a").
+    const DOMAIN: u64 = 0x6167_656e_7473_2f61;
 
     #[test]
     fn optimal_against_brute_force_on_small_teams() {
-        let mut seed = 42u64;
+        use rand::RngExt;
         for n in 1..=6 {
             let perms = permutations(n);
+            let mut rng = plant::keyed::stream(42, DOMAIN, &[n as u64]);
             for _ in 0..60 {
-                let mut pt = || [rng(&mut seed) * 6.0 - 3.0, rng(&mut seed) * 6.0 - 3.0];
+                let mut pt = || [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)];
                 let positions: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
                 let slots: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
                 let (sigma, c) = solve(&positions, &slots).unwrap();

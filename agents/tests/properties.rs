@@ -57,16 +57,19 @@ fn bundled() -> &'static [(String, Scenario)] {
     })
 }
 
-/// splitmix64: the per-tick inputs come from here, so a case is one seed, cheap to shrink.
-struct Rng(u64);
+/// The per-tick inputs come from one keyed stream of the case's seed ([`plant::keyed`]), so a
+/// case is one seed, cheap to shrink.
+struct Rng(rand::rngs::Xoshiro256PlusPlus);
 
 impl Rng {
+    /// Domain of the property tests' streams ("agents/p").
+    const DOMAIN: u64 = 0x6167_656e_7473_2f70;
+
+    fn new(seed: u64) -> Self {
+        Self(plant::keyed::stream(seed, Self::DOMAIN, &[]))
+    }
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        rand::Rng::next_u64(&mut self.0)
     }
     /// Uniform in [0, 1).
     fn unit(&mut self) -> f64 {
@@ -131,7 +134,7 @@ struct LinkState {
 /// Drive vehicle `me` of `s` for `ticks` ticks from tick `k0` with inputs from `seed`; panics
 /// (proptest reports the case) at the first non-finite or out-of-range output.
 fn drive(s: &Scenario, me: VehicleId, seed: u64, k0: u64, ticks: u64) -> Result<(), TestCaseError> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut agent = Agent::new(s, me).expect("a bundled scenario builds");
     let v = &s.vehicle;
     let n = s.n_followers();

@@ -471,7 +471,7 @@ impl Law for FtccItsm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::ftcc_smc::testkit::{diag, run, scenario};
+    use crate::control::testkit::{ch4_scenario as scenario, diag, run_follower as run};
     use crate::control::validate;
     use approx::assert_relative_eq;
 

@@ -306,98 +306,10 @@ impl Law for FtccSmc {
     }
 }
 
-/// A closed loop for the chapter 4 laws' tests: the plant's own `Sim` (RK4, actuators, faults,
-/// noise as the scenario says) and one follower that hears only the (virtual) leader.
-#[cfg(test)]
-pub(crate) mod testkit {
-    use plant::bus::{Broadcast, LEADER, TruthState};
-    use plant::{Scenario, Sim};
-
-    use crate::control::{Input, Law, Neighbour, Output};
-
-    /// The chapter 4 path (eq. 4.45 at u = 0.5t + 3π/2) and car, one follower pinned to the
-    /// leader with offset 0, starting `start` = (along, left, heading°) off its slot; `extra` is
-    /// appended (gains, faults, noise, …).
-    pub fn scenario(law: &str, start: [f64; 3], extra: &str) -> Scenario {
-        let (x, y) = (
-            start[0] * 26.57f64.to_radians().cos() - start[1] * 26.57f64.to_radians().sin(),
-            start[0] * 26.57f64.to_radians().sin() + start[1] * 26.57f64.to_radians().cos(),
-        );
-        let text = format!(
-            r#"
-            name = "ch4-unit"
-            duration_s = 12.0
-            [vehicle]
-            tau_max = [5.0, 0.5]
-            psi_max = 1.2
-            [leader]
-            path = {{ kind = "lissajous", amplitude = [1.0, 1.0], omega = [-1.0, 0.5], phase = [3.141592653589793, 4.71238898038469] }}
-            [[followers]]
-            id = 1
-            initial = {{ x = {x}, y = {y}, phi_deg = {}, v = 1.118 }}
-            [control]
-            law = "{law}"
-            {extra}
-            "#,
-            26.57 + start[2]
-        );
-        let s = Scenario::parse(&text, std::path::Path::new("unit.toml")).expect("parses");
-        s.validate(std::path::Path::new("unit.toml"))
-            .expect("valid");
-        s
-    }
-
-    /// Runs `law` as follower 1 of `s` for its duration; `observe(t, output, truth)` each tick.
-    pub fn run(
-        s: &Scenario,
-        law: &mut dyn Law,
-        mut observe: impl FnMut(f64, &Output, &TruthState),
-    ) {
-        let mut sim = Sim::new(s);
-        let leader = Neighbour {
-            id: LEADER,
-            weight: 1.0,
-            state: Broadcast::default(),
-            delta_mean: 1.0,
-            fresh: true,
-            offset: [0.0; 2],
-        };
-        for k in 0..s.ticks() {
-            let t = k as f64 * s.timing.control_period_s;
-            let meas = sim.measurements()[1];
-            let input = Input {
-                t,
-                dt: s.timing.control_period_s,
-                me: 1,
-                offset: [0.0; 2],
-                meas,
-                leader: Some(&leader),
-                neighbours: &[],
-            };
-            let out = law.step(&input);
-            assert!(
-                out.tau.iter().all(|x| x.is_finite()),
-                "non-finite torque at t = {t}"
-            );
-            sim.set_command(1, out.tau, true);
-            observe(t, &out, &sim.truth()[1]);
-            sim.step();
-        }
-    }
-
-    /// The diagnostic `name` of `law`.
-    pub fn diag(out: &Output, names: &[&str], name: &str) -> f64 {
-        out.diag[names
-            .iter()
-            .position(|n| *n == name)
-            .expect("a diagnostic of the law")]
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::testkit::{diag, run, scenario};
     use super::*;
+    use crate::control::testkit::{ch4_scenario as scenario, diag, run_follower as run};
     use crate::control::{build, validate};
 
     /// Theorem 2 on the nominal model (no noise, no mismatch, clean links). From 10 cm behind,

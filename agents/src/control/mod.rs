@@ -42,6 +42,8 @@ pub mod ftcc_itsm;
 pub mod ftcc_smc;
 pub mod gains;
 pub mod leader;
+#[cfg(test)]
+pub(crate) mod testkit;
 
 /// The laws [`build`] knows, by their `control.law` name.
 pub const KNOWN_LAWS: &[&str] = &[

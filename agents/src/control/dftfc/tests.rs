@@ -2,10 +2,8 @@
 
 use super::*;
 use crate::control::{self, build};
-use crate::runtime::Agent;
 use approx::assert_relative_eq;
-use plant::Sim;
-use plant::bus::{Event, LinkSample, MAX_DIAG, Measured};
+use plant::bus::{Event, MAX_DIAG, Measured};
 use std::path::Path;
 
 pub(crate) fn scenario(extra: &str) -> Scenario {
@@ -44,47 +42,9 @@ pub(crate) fn scenario(extra: &str) -> Scenario {
     s
 }
 
-/// The plant's physics and the agents' runtime in one loop, over clean links: every event
-/// the laws emit.
+/// Every event of the fleet of `s` on the plant's physics, over clean links.
 fn run(s: &Scenario) -> Vec<Event> {
-    let mut sim = Sim::new(s);
-    let mut agents: Vec<Agent> = s
-        .vehicle_ids()
-        .into_iter()
-        .map(|id| Agent::new(s, id).expect("builds"))
-        .collect();
-    let links = s.links();
-    let mut events = Vec::new();
-    for k in 0..s.ticks() {
-        let meas: Vec<Measured> = sim.measurements();
-        let mut sent = Vec::with_capacity(agents.len());
-        for (id, a) in agents.iter_mut().enumerate() {
-            let (o, ev, _) = a.step(k, meas[id]);
-            if sim.simulated(id as u32) {
-                sim.set_command(id as u32, o.tau, o.motors_on != 0);
-            }
-            events.extend(ev);
-            sent.push(o.state);
-        }
-        let samples: Vec<LinkSample> = links
-            .iter()
-            .map(|&(from, to)| LinkSample {
-                from,
-                to,
-                valid: 1,
-                delta: 1.0,
-                delta_mean: 1.0,
-                sent: sent[from as usize],
-                received: sent[from as usize],
-                ..Default::default()
-            })
-            .collect();
-        for a in agents.iter_mut() {
-            a.hear(k, &samples);
-        }
-        events.extend(sim.step());
-    }
-    events
+    crate::control::testkit::fleet_events(s)
 }
 
 #[test]
