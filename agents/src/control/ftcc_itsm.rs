@@ -28,7 +28,7 @@
 //! `control.baseline` is the same law without its fault terms: no 1/(1 − γ_max), no τ_ϑ (the
 //! Lipschitz term, which is not about faults, stays; so does the division by δ*).
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
@@ -336,7 +336,7 @@ pub struct FtccItsm {
     /// ‖L_m + B‖₂ √N of eq. 4.31 (the graph is known to every vehicle, as the thesis assumes).
     graph_bound: f64,
     /// ∫₀ᵗ (k₁ sig(e2)^a₁ + k₂ sig(e1)^a₂) dτ of eq. 4.33, per channel.
-    integral: Vector2<f64>,
+    integral: Channels,
 }
 
 impl FtccItsm {
@@ -357,7 +357,7 @@ impl FtccItsm {
             consensus,
             baseline: scenario.control.baseline,
             graph_bound: consensus::graph_norm(scenario) * (scenario.n_followers() as f64).sqrt(),
-            integral: Vector2::zeros(),
+            integral: Channels::zeros(),
         }
     }
 
@@ -367,7 +367,7 @@ impl FtccItsm {
     }
 
     /// The integral of eq. 4.33 so far.
-    pub fn integral(&self) -> Vector2<f64> {
+    pub fn integral(&self) -> Channels {
         self.integral
     }
 }
@@ -377,10 +377,10 @@ impl Law for FtccItsm {
         let g = &self.gains;
         let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let (k1, k2, k3, k4) = (
-            Vector2::from(g.k1),
-            Vector2::from(g.k2),
-            Vector2::from(g.k3),
-            Vector2::from(g.k4),
+            Channels::from(g.k1),
+            Channels::from(g.k2),
+            Channels::from(g.k3),
+            Channels::from(g.k4),
         );
         let surface_rate = k1.component_mul(&sig2(&e.e2, ratio(g.a1)))
             + k2.component_mul(&sig2(&e.e1, ratio(g.a2)));
@@ -398,7 +398,7 @@ impl Law for FtccItsm {
 
         // The fault terms: the bound term in the direction z = B̄ M̄⁻¹ s, and 1/(1 − γ_max).
         let (theta, scale) = if self.baseline {
-            (Vector2::zeros(), 1.0)
+            (Channels::zeros(), 1.0)
         } else {
             let psi = input.meas.psi;
             let map = self.model.b_bar(psi)
@@ -407,11 +407,13 @@ impl Law for FtccItsm {
                     .m_bar(psi)
                     .try_inverse()
                     .unwrap_or_else(nalgebra::Matrix2::identity);
-            let z = map * s;
+            let z = Channels::from_vector(map * s.to_vector());
             let kappa = self.graph_bound / w;
-            let theta = Vector2::new(
-                -kappa * g.theta_bar[0] * sat(z.x, map[(0, 0)].abs() * g.lipschitz.boundary[0]),
-                -kappa * g.theta_bar[1] * sat(z.y, map[(1, 1)].abs() * g.lipschitz.boundary[1]),
+            let theta = Channels::new(
+                -kappa * g.theta_bar[0] * sat(z.drive, map[(0, 0)].abs() * g.lipschitz.boundary[0]),
+                -kappa
+                    * g.theta_bar[1]
+                    * sat(z.steering, map[(1, 1)].abs() * g.lipschitz.boundary[1]),
             );
             (theta, 1.0 / (1.0 - g.gamma_max))
         };
@@ -429,30 +431,30 @@ impl Law for FtccItsm {
             ..Default::default()
         };
         let diag = Diagnostics {
-            e1_v: e.e1.x,
-            e1_w: e.e1.y,
-            e2_v: e.e2.x,
-            e2_w: e.e2.y,
-            s_v: s.x,
-            s_w: s.y,
-            int_v: self.integral.x,
-            int_w: self.integral.y,
+            e1_v: e.e1.drive,
+            e1_w: e.e1.steering,
+            e2_v: e.e2.drive,
+            e2_w: e.e2.steering,
+            s_v: s.drive,
+            s_w: s.steering,
+            int_v: self.integral.drive,
+            int_w: self.integral.steering,
             lateral: e.lateral,
             heading: e.raw.phi,
             fold: e.fold,
             raw_x: e.raw.xy.x,
             raw_y: e.raw.xy.y,
             raw_psi: e.raw.psi,
-            a_v: a.x,
-            a_w: a.y,
-            theta_drive: theta.x,
-            theta_steer: theta.y,
-            tau_drive: raw.x,
-            tau_steer: raw.y,
+            a_v: a.drive,
+            a_w: a.steering,
+            theta_drive: theta.drive,
+            theta_steer: theta.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
             weight: e.weight,
             psi_ref: e.slot.psi,
-            v_ref: e.slot.omega.x,
+            v_ref: e.slot.omega.drive,
         };
         out.diag = diag.to_wire();
         out
@@ -460,7 +462,7 @@ impl Law for FtccItsm {
 
     fn reset(&mut self) {
         self.consensus.reset();
-        self.integral = Vector2::zeros();
+        self.integral = Channels::zeros();
     }
 
     fn name(&self) -> &'static str {

@@ -22,7 +22,7 @@
 //! `control.baseline` drops the robust switching terms, K₂ and the Lipschitz term: what is left
 //! is a linear consensus law over the same surface, still dividing by δ*.
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
@@ -241,10 +241,10 @@ impl Law for FtccSmc {
     fn step(&mut self, input: &Input) -> Output {
         let g = &self.gains;
         let e = self.consensus.errors(input, g.consensus.compensate_fading);
-        let c = Vector2::new(g.c[0], g.c[1]);
+        let c = Channels::new(g.c[0], g.c[1]);
         let s = e.e2 + c.component_mul(&e.e1);
         let w = if e.weight > 0.0 { e.weight } else { 1.0 };
-        let mut push = Vector2::zeros();
+        let mut push = Channels::zeros();
         for k in 0..2 {
             let robust = if self.baseline {
                 0.0
@@ -268,12 +268,12 @@ impl Law for FtccSmc {
             ..Default::default()
         };
         let diag = Diagnostics {
-            e1_v: e.e1.x,
-            e1_w: e.e1.y,
-            e2_v: e.e2.x,
-            e2_w: e.e2.y,
-            s_v: s.x,
-            s_w: s.y,
+            e1_v: e.e1.drive,
+            e1_w: e.e1.steering,
+            e2_v: e.e2.drive,
+            e2_w: e.e2.steering,
+            s_v: s.drive,
+            s_w: s.steering,
             lateral: e.lateral,
             heading: e.raw.phi,
             fold: e.fold,
@@ -282,15 +282,15 @@ impl Law for FtccSmc {
             raw_psi: e.raw.psi,
             raw_v: e.raw.v,
             raw_w: e.raw.w,
-            a_v: a.x,
-            a_w: a.y,
-            tau_drive: raw.x,
-            tau_steer: raw.y,
+            a_v: a.drive,
+            a_w: a.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
             weight: e.weight,
             n_consensus: f64::from(e.terms),
             psi_ref: e.slot.psi,
-            v_ref: e.slot.omega.x,
+            v_ref: e.slot.omega.drive,
             leader_age: e.leader_age,
         };
         out.diag = diag.to_wire();

@@ -20,6 +20,10 @@
 //! one toolkit of [`gains`], which also lists them: [`gain_keys`]), and [`diagnostic_names`]
 //! names the `diag` entries a law writes, for the recorder.
 //!
+//! A per-channel quantity — a torque (τ₁, τ₂), ω̄ = (v, w), a sliding surface — is a
+//! [`channels::Channels`] (`[drive, steering]`), never a `nalgebra::Vector2`, which the laws keep
+//! for world vectors (x, y); the two meet only at the model's matrices, explicitly.
+//!
 //! Every law assumes the nominal car `scenario.vehicle`; the plant simulates the mismatched one.
 
 use std::f64::consts::FRAC_PI_2;
@@ -35,6 +39,7 @@ use crate::error::GainsError;
 mod diag;
 
 pub mod aftcc;
+pub mod channels;
 pub mod consensus;
 pub mod dftfc;
 pub mod formation;

@@ -50,6 +50,8 @@
 //! following the measurement through z₁): the estimate keeps its last value.
 
 use nalgebra::Vector2;
+
+use crate::control::channels::Channels;
 use plant::VehicleParams;
 
 /// Gains of the observer (per channel: drive v, steering w).
@@ -128,13 +130,13 @@ impl LowPass2 {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
     /// ω̂ = (v̂, ŵ), (m/s, rad/s).
-    pub omega: Vector2<f64>,
+    pub omega: Channels,
     /// χ̃ = ω̄ − ω̂ before the correction, (m/s, rad/s).
-    pub innovation: Vector2<f64>,
+    pub innovation: Channels,
     /// ξ, the equivalent injection (unfiltered), (m/s², rad/s²).
-    pub injection: Vector2<f64>,
+    pub injection: Channels,
     /// Δϑ̂ = B̄⁻¹ M̄ F(ξ), the additive fault estimate (drive, steering), N·m (the model's units).
-    pub fault: Vector2<f64>,
+    pub fault: Channels,
     /// The observer held this step (steering at its stop, or the first sample).
     pub held: bool,
 }
@@ -198,8 +200,10 @@ impl Hosm {
     }
 
     /// Take the measurement `y` = (v, w) and steering angle `psi` of this sample; the torque
-    /// given to [`Hosm::hold`] at the previous sample acted in between.
-    pub fn update(&mut self, y: Vector2<f64>, psi: f64) -> Estimate {
+    /// given to [`Hosm::hold`] at the previous sample acted in between. (Inside, ω̄ is the
+    /// model's column vector: M̄, V̄, B̄ act on it.)
+    pub fn update(&mut self, y: Channels, psi: f64) -> Estimate {
+        let y = y.to_vector();
         self.samples += 1;
         let Some(psi_prev) = self.psi else {
             self.omega = y;
@@ -244,10 +248,10 @@ impl Hosm {
         let md = self.model.m_bar(psi) * d;
         let b = self.model.b_bar(psi);
         Estimate {
-            omega: self.omega,
-            innovation,
-            injection: self.xi,
-            fault: Vector2::new(md.x / b[(0, 0)], md.y / b[(1, 1)]),
+            omega: Channels::from_vector(self.omega),
+            innovation: Channels::from_vector(innovation),
+            injection: Channels::from_vector(self.xi),
+            fault: Channels::new(md.x / b[(0, 0)], md.y / b[(1, 1)]),
             held,
         }
     }
@@ -336,10 +340,10 @@ mod tests {
             omega: Vector2::new(1.2, 0.0),
         };
         let fault = -0.1;
-        let mut est = Vector2::zeros();
+        let mut est = Channels::zeros();
         for k in 0..6000 {
             let t = k as f64 * dt;
-            let o = obs.update(s.omega, s.q[3]);
+            let o = obs.update(Channels::from_vector(s.omega), s.q[3]);
             est = o.fault;
             // A torque that keeps the car rolling, with a slow steering wiggle.
             let tau = [0.03 + 0.02 * (0.7 * t).sin(), 0.002 * (1.3 * t).sin()];
@@ -351,14 +355,14 @@ mod tests {
             });
             if (1.0..2.0).contains(&t) {
                 assert!(
-                    o.fault.x.abs() < 0.005,
+                    o.fault.drive.abs() < 0.005,
                     "false estimate {} at {t}",
-                    o.fault.x
+                    o.fault.drive
                 );
             }
         }
-        assert_relative_eq!(est.x, fault, max_relative = 0.02);
-        assert!(est.y.abs() < 0.002, "{}", est.y);
+        assert_relative_eq!(est.drive, fault, max_relative = 0.02);
+        assert!(est.steering.abs() < 0.002, "{}", est.steering);
     }
 
     #[test]

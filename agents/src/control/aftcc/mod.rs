@@ -38,7 +38,7 @@
 //! `control.baseline`: the same law with a **constant** switching gain σ = `sigma_baseline`
 //! (no adaptation, so nothing that grows to meet a fault); fading compensation stays.
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, VehicleId};
@@ -357,7 +357,7 @@ pub struct Aftcc {
     consensus: Consensus,
     baseline: bool,
     /// σ of eq. 5.17, [drive, steering].
-    sigma: Vector2<f64>,
+    sigma: Channels,
     /// The low-passed faded neighbours.
     heard: Vec<Heard>,
 }
@@ -374,7 +374,7 @@ impl Aftcc {
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
         let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         let baseline = scenario.control.baseline;
-        let sigma = Vector2::from(if baseline {
+        let sigma = Channels::from(if baseline {
             gains.sigma_baseline
         } else {
             gains.sigma0
@@ -396,7 +396,7 @@ impl Aftcc {
     }
 
     /// σ, the switching gain now, [drive, steering].
-    pub fn sigma(&self) -> Vector2<f64> {
+    pub fn sigma(&self) -> Channels {
         self.sigma
     }
 
@@ -440,8 +440,8 @@ impl Aftcc {
                 b.x - slot.pos.x,
                 b.y - slot.pos.y,
                 wrap_angle(b.phi - slot.heading),
-                b.v - slot.omega.x,
-                b.w - slot.omega.y,
+                b.v - slot.omega.drive,
+                b.w - slot.omega.steering,
                 b.vel[0] - slot.vel.x,
                 b.vel[1] - slot.vel.y,
             ];
@@ -460,8 +460,8 @@ impl Aftcc {
                 x: slot.pos.x + err[0],
                 y: slot.pos.y + err[1],
                 phi: slot.heading + err[2],
-                v: slot.omega.x + err[3],
-                w: slot.omega.y + err[4],
+                v: slot.omega.drive + err[3],
+                w: slot.omega.steering + err[4],
                 vel: [slot.vel.x + err[5], slot.vel.y + err[6]],
                 acc: [slot.acc.x, slot.acc.y],
                 ..b
@@ -493,19 +493,17 @@ impl Law for Aftcc {
         };
         let g = &self.gains;
         let e = self.consensus.errors(&heard, g.consensus.compensate_fading);
-        let s =
-            Vector2::from_fn(|k, _| surface(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
+        let s = Channels::from_fn(|k| surface(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
         let eq =
-            Vector2::from_fn(|k, _| equivalent(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
-        let nu = Vector2::from_fn(|k, _| switching(self.sigma[k], s[k], g.chi[k]));
-        let bracket =
-            Vector2::from_fn(|k, _| reaching(e.e1[k], e.e2[k], s[k], self.sigma[k], g, k));
+            Channels::from_fn(|k| equivalent(e.e1[k], e.e2[k], g.k1[k], g.k2[k], g.eta1, g.eta2));
+        let nu = Channels::from_fn(|k| switching(self.sigma[k], s[k], g.chi[k]));
+        let bracket = Channels::from_fn(|k| reaching(e.e1[k], e.e2[k], s[k], self.sigma[k], g, k));
         let w = if e.weight > 0.0 { e.weight } else { 1.0 };
         let mut a = e.slot.omega_dot + bracket / w;
-        a.x = a.x.max(g.k_guard * (g.v_min - input.meas.v));
+        a.drive = a.drive.max(g.k_guard * (g.v_min - input.meas.v));
         let raw = consensus::computed_torque(&self.model, &input.meas, &a);
         let (tau, saturated) = consensus::saturate(&raw, self.model.tau_max);
-        let layer = Vector2::from_fn(|k, _| {
+        let layer = Channels::from_fn(|k| {
             if self.sigma[k] > 0.0 {
                 g.chi[k] / self.sigma[k]
             } else {
@@ -537,24 +535,24 @@ impl Law for Aftcc {
             ..Default::default()
         };
         let diag = Diagnostics {
-            s_v: s.x,
-            s_w: s.y,
-            sigma_v: sigma_now.x,
-            sigma_w: sigma_now.y,
-            switch_v: nu.x,
-            switch_w: nu.y,
-            layer_v: layer.x,
-            layer_w: layer.y,
-            e1_v: e.e1.x,
-            e1_w: e.e1.y,
-            e2_v: e.e2.x,
-            e2_w: e.e2.y,
-            eq_v: eq.x,
-            eq_w: eq.y,
-            a_v: a.x,
-            a_w: a.y,
-            tau_drive: raw.x,
-            tau_steer: raw.y,
+            s_v: s.drive,
+            s_w: s.steering,
+            sigma_v: sigma_now.drive,
+            sigma_w: sigma_now.steering,
+            switch_v: nu.drive,
+            switch_w: nu.steering,
+            layer_v: layer.drive,
+            layer_w: layer.steering,
+            e1_v: e.e1.drive,
+            e1_w: e.e1.steering,
+            e2_v: e.e2.drive,
+            e2_w: e.e2.steering,
+            eq_v: eq.drive,
+            eq_w: eq.steering,
+            a_v: a.drive,
+            a_w: a.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
             lateral: e.lateral,
             fold: e.fold,
@@ -569,7 +567,7 @@ impl Law for Aftcc {
     fn reset(&mut self) {
         self.consensus.reset();
         self.heard.clear();
-        self.sigma = Vector2::from(if self.baseline {
+        self.sigma = Channels::from(if self.baseline {
             self.gains.sigma_baseline
         } else {
             self.gains.sigma0

@@ -2,6 +2,7 @@
 //! baseline, the receiver filter and the gains.
 
 use super::*;
+use crate::control::channels::Channels;
 use crate::control::consensus::{OffsetFrame, computed_torque, slot_state};
 use approx::assert_relative_eq;
 use plant::bus::{LEADER, Measured};
@@ -63,8 +64,8 @@ fn on_slot(s: &Scenario, offset: [f64; 2], t: f64) -> Measured {
         y: slot.pos.y,
         phi: slot.heading,
         psi: slot.psi,
-        v: slot.omega.x,
-        w: slot.omega.y,
+        v: slot.omega.drive,
+        w: slot.omega.steering,
         ..Default::default()
     }
 }
@@ -110,8 +111,8 @@ fn surface_and_law_are_finite_at_zero() {
     let slot = slot_state(&s.leader.path, offset, OffsetFrame::World, s.vehicle.l, t);
     let want = computed_torque(&s.vehicle, &meas, &slot.omega_dot);
     assert!(out.tau.iter().all(|x| x.is_finite()));
-    assert_relative_eq!(out.tau[0], want.x, epsilon = 1e-9);
-    assert_relative_eq!(out.tau[1], want.y, epsilon = 1e-9);
+    assert_relative_eq!(out.tau[0], want.drive, epsilon = 1e-9);
+    assert_relative_eq!(out.tau[1], want.steering, epsilon = 1e-9);
     for name in ["s_v", "s_w", "e1_v", "e2_v", "switch_v", "eq_v"] {
         let k = DIAGNOSTICS.iter().position(|n| *n == name).unwrap();
         assert!(out.diag[k].abs() < 1e-9, "{name} = {}", out.diag[k]);
@@ -243,10 +244,10 @@ fn baseline_gain_is_constant_and_the_adaptive_one_moves() {
     };
     let mut adaptive = Aftcc::new(&s, 1).unwrap();
     let mut constant = Aftcc::new(&base, 1).unwrap();
-    assert_eq!(adaptive.sigma(), Vector2::zeros());
+    assert_eq!(adaptive.sigma(), Channels::zeros());
     assert_eq!(
         constant.sigma(),
-        Vector2::from(Gains::default().sigma_baseline)
+        Channels::from(Gains::default().sigma_baseline)
     );
     for _ in 0..2000 {
         adaptive.step(&input);
@@ -254,11 +255,11 @@ fn baseline_gain_is_constant_and_the_adaptive_one_moves() {
     }
     assert_eq!(
         constant.sigma(),
-        Vector2::from(Gains::default().sigma_baseline)
+        Channels::from(Gains::default().sigma_baseline)
     );
-    assert_relative_eq!(adaptive.sigma().x, 0.3, epsilon = 1e-12);
+    assert_relative_eq!(adaptive.sigma().drive, 0.3, epsilon = 1e-12);
     adaptive.reset();
-    assert_eq!(adaptive.sigma(), Vector2::zeros());
+    assert_eq!(adaptive.sigma(), Channels::zeros());
 }
 
 /// Step 1: a neighbour that sits on its slot, heard through a fading channel with δ drawn

@@ -90,6 +90,7 @@ use plant::bus::{Broadcast, Measured, VehicleId};
 use plant::scenario::{Path2, Scenario};
 use serde::{Deserialize, Serialize};
 
+use super::channels::Channels;
 use super::gains::ConsensusGains;
 use super::{Input, Neighbour};
 use crate::reference::{evaluate, wrap_angle};
@@ -159,10 +160,10 @@ pub struct SlotState {
     /// ψ_S = atan(L κ_S), the steering angle a car of wheelbase L needs there, rad.
     pub psi: f64,
     /// ω̄_S = (v_S, w_S) = (|vel|, ψ̇_S), (m/s, rad/s).
-    pub omega: Vector2<f64>,
+    pub omega: Channels,
     /// ω̄̇_S = (v̇_S, ẇ_S), (m/s², rad/s²): the feed-forward, eq. 4.15's b ⊗ M̄⁻¹τ_l after
     /// (L_m + B)⁻¹ (which maps b to 1: every follower gets the leader's acceleration).
-    pub omega_dot: Vector2<f64>,
+    pub omega_dot: Channels,
 }
 
 /// (pos, vel, acc) of the slot at `offset` at time t, from the closed-form path.
@@ -221,8 +222,8 @@ pub fn slot_state(path: &Path2, offset: [f64; 2], frame: OffsetFrame, l: f64, t:
         heading,
         heading_rate,
         psi: now,
-        omega: Vector2::new(v, (after - before) / (2.0 * h)),
-        omega_dot: Vector2::new(
+        omega: Channels::new(v, (after - before) / (2.0 * h)),
+        omega_dot: Channels::new(
             if v > 1e-9 { vel.dot(&acc) / v } else { 0.0 },
             (after - 2.0 * now + before) / (h * h),
         ),
@@ -235,8 +236,8 @@ pub fn sig(x: f64, a: f64) -> f64 {
 }
 
 /// sig applied to each component.
-pub fn sig2(v: &Vector2<f64>, a: f64) -> Vector2<f64> {
-    Vector2::new(sig(v.x, a), sig(v.y, a))
+pub fn sig2(v: &Channels, a: f64) -> Channels {
+    Channels::new(sig(v.drive, a), sig(v.steering, a))
 }
 
 /// sat(x / φ) ∈ [−1, 1], the boundary-layer sign (φ > 0).
@@ -269,8 +270,8 @@ impl Tracking {
             xy: state.pos - slot.pos,
             phi: wrap_angle(state.phi - slot.heading),
             psi: state.psi - slot.psi,
-            v: state.v - slot.omega.x,
-            w: state.w - slot.omega.y,
+            v: state.v - slot.omega.drive,
+            w: state.w - slot.omega.steering,
             vel: state.vel - slot.vel,
             phi_dot: state.v * state.psi.tan() / l - slot.heading_rate,
         }
@@ -359,9 +360,9 @@ impl CarState {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConsensusErrors {
     /// e1 = (t̂ᵢ·E_xy m, E_ψ + λ rad): position level, in the car's (drive, steering) channels.
-    pub e1: Vector2<f64>,
+    pub e1: Channels,
     /// e2 = ė1 = (m/s, rad/s): velocity level, same channels.
-    pub e2: Vector2<f64>,
+    pub e2: Channels,
     /// The sums of eq. 4.10.
     pub raw: Raw,
     /// n̂ᵢ·E_xy, the lateral error Jᵀ cannot see, m (left of the car positive).
@@ -391,8 +392,8 @@ impl ConsensusErrors {
     }
 
     /// e₂ᵢ* of eq. 4.10 as printed, ω̄ = (v, w): (E_v, E_w).
-    pub fn thesis_e2(&self) -> Vector2<f64> {
-        Vector2::new(self.raw.v, self.raw.w)
+    pub fn thesis_e2(&self) -> Channels {
+        Channels::new(self.raw.v, self.raw.w)
     }
 }
 
@@ -550,8 +551,8 @@ impl Consensus {
         let fold = f.max * th;
         let fold_rate = (1.0 - th * th) * z_dot;
         ConsensusErrors {
-            e1: Vector2::new(along, raw.psi + fold),
-            e2: Vector2::new(along_rate, raw.w + fold_rate),
+            e1: Channels::new(along, raw.psi + fold),
+            e2: Channels::new(along_rate, raw.w + fold_rate),
             raw,
             lateral,
             fold,
@@ -569,21 +570,21 @@ impl Consensus {
 /// τ = B̄⁻¹(M̄ a + V̄ ω̄ − f): the torque that gives the nominal car the acceleration ω̄̇ = a
 /// (eq. 3.5 solved for τ, f = (−rolling·v, 0) the nominal rolling resistance), before
 /// saturation. M̄, V̄, B̄ at the measured ψ, v, w.
-pub fn computed_torque(model: &VehicleParams, m: &Measured, a: &Vector2<f64>) -> Vector2<f64> {
+pub fn computed_torque(model: &VehicleParams, m: &Measured, a: &Channels) -> Channels {
     let omega = Vector2::new(m.v, m.w);
     let f = Vector2::new(-model.rolling * m.v, 0.0);
-    let force = model.m_bar(m.psi) * a + model.v_bar(m.psi, m.v, m.w) * omega - f;
+    let force = model.m_bar(m.psi) * a.to_vector() + model.v_bar(m.psi, m.v, m.w) * omega - f;
     let b = model.b_bar(m.psi);
-    Vector2::new(force.x / b[(0, 0)], force.y / b[(1, 1)])
+    Channels::new(force.x / b[(0, 0)], force.y / b[(1, 1)])
 }
 
 /// `raw` clamped to ±tau_max, and 1 (drive) + 2 (steering) for the saturated channels.
-pub fn saturate(raw: &Vector2<f64>, tau_max: [f64; 2]) -> ([f64; 2], f64) {
+pub fn saturate(raw: &Channels, tau_max: [f64; 2]) -> ([f64; 2], f64) {
     let tau = [
-        raw.x.clamp(-tau_max[0], tau_max[0]),
-        raw.y.clamp(-tau_max[1], tau_max[1]),
+        raw.drive.clamp(-tau_max[0], tau_max[0]),
+        raw.steering.clamp(-tau_max[1], tau_max[1]),
     ];
-    let flags = u8::from(tau[0] != raw.x) + 2 * u8::from(tau[1] != raw.y);
+    let flags = u8::from(tau[0] != raw.drive) + 2 * u8::from(tau[1] != raw.steering);
     (tau, f64::from(flags))
 }
 
@@ -620,13 +621,13 @@ pub fn feasibility(scenario: &Scenario, frame: OffsetFrame, law: &str) -> Vec<St
             if s.psi.abs() > psi.0 {
                 psi = (s.psi.abs(), t);
             }
-            let need = model.m_bar(s.psi)[(0, 0)] * s.omega_dot.x.abs()
+            let need = model.m_bar(s.psi)[(0, 0)] * s.omega_dot.drive.abs()
                 / model.b_bar(s.psi)[(0, 0)]
-                + model.rolling * s.omega.x;
+                + model.rolling * s.omega.drive;
             if need > force.0 {
                 force = (need, t);
             }
-            if s.omega.x < 0.05 && slow.is_none() {
+            if s.omega.drive < 0.05 && slow.is_none() {
                 slow = Some(t);
             }
         }

@@ -1,6 +1,7 @@
 //! The consensus errors against eq. 4.7 / 4.10–4.11 by hand, their rates, the slots.
 
 use super::*;
+use crate::control::channels::Channels;
 use approx::assert_relative_eq;
 use plant::bus::LEADER;
 
@@ -189,7 +190,7 @@ fn faded_neighbours_follow_eq_4_10() {
     assert_relative_eq!(e.thesis_e1(), want, epsilon = 1e-12);
     assert_relative_eq!(
         e.thesis_e2(),
-        Vector2::new(me.v - r * sent.v, me.w - r * sent.w),
+        Channels::new(me.v - r * sent.v, me.w - r * sent.w),
         epsilon = 1e-12
     );
     assert_eq!(e.pinning, 0.0);
@@ -310,8 +311,8 @@ fn e2_is_the_rate_of_e1() {
     );
     let (a, b) = (eval(t0, s0), eval(t0 + h, s1));
     let rate = (b.e1 - a.e1) / h;
-    assert_relative_eq!(rate.x, a.e2.x, epsilon = 1e-3);
-    assert_relative_eq!(rate.y, a.e2.y, epsilon = 1e-3);
+    assert_relative_eq!(rate.drive, a.e2.drive, epsilon = 1e-3);
+    assert_relative_eq!(rate.steering, a.e2.steering, epsilon = 1e-3);
     assert!(a.e1.norm() > 0.01, "the case is off the slot: {:?}", a.e1);
 }
 
@@ -325,15 +326,15 @@ fn slot_of_a_circle() {
         heading0: 0.0,
     };
     let s = slot_state(&path, [0.3, -0.2], OffsetFrame::World, 0.2, 3.0);
-    assert_relative_eq!(s.omega.x, 1.35, epsilon = 1e-9);
+    assert_relative_eq!(s.omega.drive, 1.35, epsilon = 1e-9);
     assert_relative_eq!(s.psi, (0.2 * 0.5 / 1.35f64).atan(), epsilon = 1e-9);
-    assert_relative_eq!(s.omega.y, 0.0, epsilon = 1e-6);
-    assert_relative_eq!(s.omega_dot, Vector2::zeros(), epsilon = 1e-4);
+    assert_relative_eq!(s.omega.steering, 0.0, epsilon = 1e-6);
+    assert_relative_eq!(s.omega_dot, Channels::zeros(), epsilon = 1e-4);
     let lead = evaluate(&path, 3.0);
     assert_relative_eq!(s.pos, lead.pos + Vector2::new(0.3, -0.2), epsilon = 1e-12);
     // Leader frame, 0.5 m to the left of a CCW circle of radius 2.7: radius 2.2.
     let s = slot_state(&path, [0.0, 0.5], OffsetFrame::Leader, 0.2, 3.0);
-    assert_relative_eq!(s.omega.x, 0.5 * 2.2, epsilon = 1e-6);
+    assert_relative_eq!(s.omega.drive, 0.5 * 2.2, epsilon = 1e-6);
     assert_relative_eq!(s.psi, (0.2 / 2.2f64).atan(), epsilon = 1e-6);
     // The Lissajous of chapter 4: w_S against a finite difference of ψ_S over 2 ms.
     let fig8 = Path2::Lissajous {
@@ -347,15 +348,15 @@ fn slot_of_a_circle() {
         slot_state(&fig8, [0.0; 2], OffsetFrame::World, 0.2, 2.0),
         slot_state(&fig8, [0.0; 2], OffsetFrame::World, 0.2, 2.001),
     );
-    assert_relative_eq!(b.omega.y, (c.psi - a.psi) / 0.002, epsilon = 1e-4);
+    assert_relative_eq!(b.omega.steering, (c.psi - a.psi) / 0.002, epsilon = 1e-4);
     assert_relative_eq!(
-        b.omega_dot.y,
-        (c.omega.y - a.omega.y) / 0.002,
+        b.omega_dot.steering,
+        (c.omega.steering - a.omega.steering) / 0.002,
         epsilon = 1e-2
     );
     assert_relative_eq!(
-        b.omega_dot.x,
-        (c.omega.x - a.omega.x) / 0.002,
+        b.omega_dot.drive,
+        (c.omega.drive - a.omega.drive) / 0.002,
         epsilon = 1e-5
     );
 }
@@ -431,9 +432,9 @@ fn computed_torque_inverts_the_model() {
         w: -0.3,
         ..Default::default()
     };
-    let a = Vector2::new(0.3, -2.0);
+    let a = Channels::new(0.3, -2.0);
     let tau = computed_torque(&model, &m, &a);
     let f = Vector2::new(-model.rolling * m.v, 0.0);
-    let back = model.omega_dot(m.psi, Vector2::new(m.v, m.w), tau, f);
-    assert_relative_eq!(back, a, epsilon = 1e-12);
+    let back = model.omega_dot(m.psi, Vector2::new(m.v, m.w), tau.to_vector(), f);
+    assert_relative_eq!(Channels::from_vector(back), a, epsilon = 1e-12);
 }

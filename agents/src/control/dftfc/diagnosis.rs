@@ -1,7 +1,7 @@
 //! Algorithm 3.1 for one car: the residual of eq. 3.23, the severity of a fault, exclusion,
 //! accommodation, and the health the car broadcasts.
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::bus::{EventKind, Level};
 
 use super::Gains;
@@ -127,14 +127,9 @@ impl Algorithm31 {
 
     /// Algorithm 3.1 lines 2–11 on the estimate of this tick; returns true when the fault has
     /// just been classified severe (the car is then excluded, health 0).
-    pub(super) fn diagnose(
-        &mut self,
-        t: f64,
-        fault: Vector2<f64>,
-        events: &mut Vec<LawEvent>,
-    ) -> bool {
+    pub(super) fn diagnose(&mut self, t: f64, fault: Channels, events: &mut Vec<LawEvent>) -> bool {
         let tm = self.tau_max;
-        let frac = [fault.x.abs() / tm[0], fault.y.abs() / tm[1]];
+        let frac = [fault.drive.abs() / tm[0], fault.steering.abs() / tm[1]];
         let worst = usize::from(frac[1] > frac[0]);
         let over = frac[worst] > self.threshold;
         let severe = frac[worst] > self.severe_fraction;
@@ -236,7 +231,7 @@ impl Algorithm31 {
 
     /// The `accommodated` event, once: a partial fault is compensated and the car has held its
     /// slot within `hold_band_m` for `hold_s`.
-    pub(super) fn accommodation(&mut self, t: f64, fault: Vector2<f64>) -> Option<LawEvent> {
+    pub(super) fn accommodation(&mut self, t: f64, fault: Channels) -> Option<LawEvent> {
         let held = self
             .in_band_since
             .is_some_and(|s| t - s >= self.hold_s - 1e-9);
@@ -245,7 +240,7 @@ impl Algorithm31 {
         }
         self.accommodated = true;
         let tm = self.tau_max;
-        let worst = usize::from(fault.y.abs() / tm[1] > fault.x.abs() / tm[0]);
+        let worst = usize::from(fault.steering.abs() / tm[1] > fault.drive.abs() / tm[0]);
         Some(LawEvent {
             kind: EventKind::Accommodated,
             level: Level::Info,
@@ -261,11 +256,11 @@ impl Algorithm31 {
     /// The health to broadcast this tick: 1 unless partial; while partial 1 − |Δϑ̂|/τ_max on the
     /// worse channel, in steps of `health_step`, moved only when the estimate has moved more than
     /// a step from it (the team's time scale must not follow the estimate's noise).
-    pub(super) fn update_health(&mut self, fault: Vector2<f64>) -> f64 {
+    pub(super) fn update_health(&mut self, fault: Channels) -> f64 {
         self.health = match self.state {
             Diagnosis::Partial { .. } => {
                 let tm = self.tau_max;
-                let h = 1.0 - (fault.x.abs() / tm[0]).max(fault.y.abs() / tm[1]);
+                let h = 1.0 - (fault.drive.abs() / tm[0]).max(fault.steering.abs() / tm[1]);
                 let q = self.health_step;
                 let stepped = ((h / q).round() * q).clamp(q, 1.0 - q);
                 if self.health >= 1.0 || (h - self.health).abs() > q {

@@ -40,6 +40,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::{Point2, Vector2};
+
+use super::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, Measured, VehicleId};
@@ -140,7 +142,7 @@ pub struct Dftfc {
     /// Algorithm 3.1: residual, severity, accommodation, health.
     diagnosis: Algorithm31,
     /// Δϑ̂ as last estimated (held while the observer holds), N·m.
-    fault: Vector2<f64>,
+    fault: Channels,
     /// θ, κ = θ̇ and κ̇ of the previous tick: the virtual vehicle's time scale.
     theta: f64,
     kappa: f64,
@@ -167,9 +169,9 @@ struct Torque {
     /// 1 drive + 2 steering beyond tau_max.
     saturated: f64,
     /// e = ω̂ − ω̄_d.
-    e: Vector2<f64>,
+    e: Channels,
     /// ν = β ∫ sign e.
-    nu: Vector2<f64>,
+    nu: Channels,
 }
 
 impl Dftfc {
@@ -238,7 +240,7 @@ impl Dftfc {
             observer,
             period: tc,
             sta,
-            fault: Vector2::zeros(),
+            fault: Channels::zeros(),
             theta: 0.0,
             kappa: 1.0,
             kappa_rate: 0.0,
@@ -273,7 +275,7 @@ impl Dftfc {
         self.observer.reset();
         self.sta.reset();
         self.diagnosis.reset();
-        self.fault = Vector2::zeros();
+        self.fault = Channels::zeros();
         // θ of "tick −1": the first tick's virtual vehicle is the path at t = 0.
         self.theta = -tc;
         self.kappa = 1.0;
@@ -462,7 +464,7 @@ impl Dftfc {
 
     /// Step 5: the HOSM observer; Δϑ̂ is kept while it holds.
     fn observe(&mut self, m: &Measured) -> Estimate {
-        let est = self.observer.update(Vector2::new(m.v, m.w), m.psi);
+        let est = self.observer.update(Channels::new(m.v, m.w), m.psi);
         if !est.held {
             self.fault = est.fault;
         }
@@ -477,7 +479,7 @@ impl Dftfc {
         stage1: &formation::Diagnostics,
         est: &Estimate,
         events: &mut Vec<LawEvent>,
-    ) -> Option<Vector2<f64>> {
+    ) -> Option<Channels> {
         let d = &mut self.diagnosis;
         d.track_band(t, stage1.err_along.hypot(stage1.err_cross));
         if !est.held && d.diagnose(t, self.fault, events) {
@@ -489,7 +491,7 @@ impl Dftfc {
         Some(if residual {
             self.fault
         } else {
-            Vector2::zeros()
+            Channels::zeros()
         })
     }
 
@@ -498,28 +500,28 @@ impl Dftfc {
     fn torque(
         &mut self,
         m: &Measured,
-        omega: Vector2<f64>,
+        omega: Channels,
         stage1: &formation::Diagnostics,
-        gamma: Vector2<f64>,
+        gamma: Channels,
         dt: f64,
     ) -> Torque {
         let psi = m.psi;
-        let e = omega - Vector2::new(stage1.v_d, stage1.w_d);
+        let e = omega - Channels::new(stage1.v_d, stage1.w_d);
         let m_bar = self.model.m_bar(psi);
         let b = self.model.b_bar(psi);
-        let f = Vector2::new(-self.model.rolling * omega.x, 0.0);
-        let coriolis = self.model.v_bar(psi, omega.x, omega.y) * omega;
-        let u = self.sta.step(e, Vector2::new(stage1.vdot_d, 0.0), dt);
+        let f = Vector2::new(-self.model.rolling * omega.drive, 0.0);
+        let coriolis = self.model.v_bar(psi, omega.drive, omega.steering) * omega.to_vector();
+        let u = self.sta.step(e, Channels::new(stage1.vdot_d, 0.0), dt);
         let nu = self.sta.integral();
-        let force = m_bar * u + coriolis - f;
+        let force = m_bar * u.to_vector() + coriolis - f;
         let raw = [force.x / b[(0, 0)], force.y / b[(1, 1)]];
         let tm = self.model.tau_max;
         // What the motor should deliver, within its capacity; then the command that delivers it
         // with the estimated fault, within the capacity too (so that the plant never clips
         // τ_N + Δϑ, which would bias the estimate).
         let tau = [
-            (raw[0].clamp(-tm[0], tm[0]) - gamma.x).clamp(-tm[0], tm[0]),
-            (raw[1].clamp(-tm[1], tm[1]) - gamma.y).clamp(-tm[1], tm[1]),
+            (raw[0].clamp(-tm[0], tm[0]) - gamma.drive).clamp(-tm[0], tm[0]),
+            (raw[1].clamp(-tm[1], tm[1]) - gamma.steering).clamp(-tm[1], tm[1]),
         ];
         let saturated =
             f64::from(u8::from(raw[0].abs() > tm[0]) + 2 * u8::from(raw[1].abs() > tm[1]));
@@ -546,7 +548,7 @@ impl Dftfc {
             tau: [0.0; 2],
             motors_on: false,
             health: 0.0,
-            fault_estimate: [self.fault.x, self.fault.y],
+            fault_estimate: self.fault.to_array(),
             slot: -1,
             reference: [m.x, m.y, m.phi],
             diag: diag.to_wire(),
@@ -615,23 +617,23 @@ impl Law for Dftfc {
             v_d: stage1.v_d,
             w_d: stage1.w_d,
             vdot_d: stage1.vdot_d,
-            v_hat: est.omega.x,
-            w_hat: est.omega.y,
-            e_v: q.e.x,
-            e_w: q.e.y,
-            sta_int_v: q.nu.x,
-            sta_int_w: q.nu.y,
+            v_hat: est.omega.drive,
+            w_hat: est.omega.steering,
+            e_v: q.e.drive,
+            e_w: q.e.steering,
+            sta_int_v: q.nu.drive,
+            sta_int_w: q.nu.steering,
             tau_drive: q.raw[0],
             tau_steer: q.raw[1],
             saturated: q.saturated,
-            innov_v: est.innovation.x,
-            innov_w: est.innovation.y,
-            inj_v: est.injection.x,
-            inj_w: est.injection.y,
+            innov_v: est.innovation.drive,
+            innov_w: est.innovation.steering,
+            inj_v: est.injection.drive,
+            inj_w: est.injection.steering,
             residual: f64::from(u8::from(self.diagnosis.residual())),
             severity: self.diagnosis.state().code(),
-            gamma_drive: gamma.x,
-            gamma_steer: gamma.y,
+            gamma_drive: gamma.drive,
+            gamma_steer: gamma.steering,
             speed_factor: kappa_used,
             min_distance: stage1.min_distance,
         };
@@ -639,7 +641,7 @@ impl Law for Dftfc {
             tau: q.tau,
             motors_on: true,
             health,
-            fault_estimate: [self.fault.x, self.fault.y],
+            fault_estimate: self.fault.to_array(),
             slot: self.slot,
             reference: out1.reference,
             diag: diag.to_wire(),

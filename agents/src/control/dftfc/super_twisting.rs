@@ -1,6 +1,6 @@
 //! The super-twisting velocity loop of eq. 3.30 (Stage 2's controller).
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 
 use crate::observer::hosm::{sig_sqrt, sign};
 
@@ -19,7 +19,7 @@ pub struct SuperTwisting {
     beta: [f64; 2],
     k_lin: [f64; 2],
     limit: [f64; 2],
-    nu: Vector2<f64>,
+    nu: Channels,
 }
 
 impl SuperTwisting {
@@ -30,30 +30,30 @@ impl SuperTwisting {
             beta,
             k_lin,
             limit,
-            nu: Vector2::zeros(),
+            nu: Channels::zeros(),
         }
     }
 
     /// ū for the error `e` and feed-forward ω̄̇_d = `omega_dot_d`; then advances ν over one
     /// period `dt` (ν of this step already includes this period's increment).
-    pub fn step(&mut self, e: Vector2<f64>, omega_dot_d: Vector2<f64>, dt: f64) -> Vector2<f64> {
+    pub fn step(&mut self, e: Channels, omega_dot_d: Channels, dt: f64) -> Channels {
         for j in 0..2 {
             self.nu[j] =
                 (self.nu[j] + dt * self.beta[j] * sign(e[j])).clamp(-self.limit[j], self.limit[j]);
         }
-        Vector2::from_fn(|j, _| {
+        Channels::from_fn(|j| {
             omega_dot_d[j] - self.alpha[j] * sig_sqrt(e[j]) - self.k_lin[j] * e[j] - self.nu[j]
         })
     }
 
     /// ν = β ∫ sign e.
-    pub fn integral(&self) -> Vector2<f64> {
+    pub fn integral(&self) -> Channels {
         self.nu
     }
 
     /// ν = 0.
     pub fn reset(&mut self) {
-        self.nu = Vector2::zeros();
+        self.nu = Channels::zeros();
     }
 }
 
@@ -75,13 +75,13 @@ mod tests {
         // From e(0) = (0.5, −0.8): the last instant |e| ≥ tol, and the largest |e| after 4 s.
         let run = |alpha: f64, k_lin: f64| {
             let mut sta = SuperTwisting::new([alpha; 2], [2.6; 2], [k_lin; 2], [10.0; 2]);
-            let mut e = Vector2::new(0.5, -0.8);
+            let mut e = Channels::new(0.5, -0.8);
             let (mut last_out, mut late) = ([0.0_f64; 2], [0.0_f64; 2]);
             for k in 0..100_000 {
                 let t = k as f64 * dt;
                 // ė = ū − ω̄̇_d + γ(t) with ω̄̇_d = 0: the loop (3.27) with the exact model.
-                let u = sta.step(e, Vector2::zeros(), dt);
-                e += (u + Vector2::repeat(gamma(t))) * dt;
+                let u = sta.step(e, Channels::zeros(), dt);
+                e += (u + Channels::repeat(gamma(t))) * dt;
                 for j in 0..2 {
                     if e[j].abs() >= tol {
                         last_out[j] = t;

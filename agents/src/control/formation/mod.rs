@@ -47,6 +47,8 @@ use plant::VehicleParams;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, VehicleId};
 use plant::scenario::{Control, LeaderKind, Path2};
 
+use super::channels::Channels;
+use super::consensus;
 use super::gains::{self, GainKey, Range, Reader};
 use super::{Input, Law, LawEvent, Neighbour, Output};
 use crate::error::GainsError;
@@ -594,17 +596,13 @@ impl Formation {
 
         // 7. Computed-torque velocity loop on the nominal model.
         let vdot_d = slot.acc.dot(&t_s);
-        let omega = Vector2::new(m.v, m.w);
-        let e = omega - Vector2::new(v_d, w_d);
-        let accel = Vector2::new(vdot_d - self.gains.k_v[0] * e.x, -self.gains.k_v[1] * e.y);
-        let psi = m.psi;
-        let f = Vector2::new(-self.model.rolling * m.v, 0.0);
-        let force = self.model.m_bar(psi) * accel + self.model.v_bar(psi, m.v, m.w) * omega - f;
-        let b = self.model.b_bar(psi);
-        let raw = [force.x / b[(0, 0)], force.y / b[(1, 1)]];
-        let tm = self.model.tau_max;
-        let tau = [raw[0].clamp(-tm[0], tm[0]), raw[1].clamp(-tm[1], tm[1])];
-        let saturated = f64::from(u8::from(tau[0] != raw[0]) + 2 * u8::from(tau[1] != raw[1]));
+        let e = Channels::new(m.v, m.w) - Channels::new(v_d, w_d);
+        let accel = Channels::new(
+            vdot_d - self.gains.k_v[0] * e.drive,
+            -self.gains.k_v[1] * e.steering,
+        );
+        let raw = consensus::computed_torque(&self.model, &m, &accel);
+        let (tau, saturated) = consensus::saturate(&raw, self.model.tau_max);
 
         let mut events = Vec::new();
         // Edge-triggered, with 5 % hysteresis so that noise at the boundary does not chatter.
@@ -664,10 +662,10 @@ impl Formation {
             psi_d,
             w_d,
             vdot_d,
-            e_v: e.x,
-            e_w: e.y,
-            tau_drive: raw[0],
-            tau_steer: raw[1],
+            e_v: e.drive,
+            e_w: e.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
             min_distance: nearest.map_or(-1.0, |(x, _)| x),
             n_consensus: f64::from(n_cons),
