@@ -34,7 +34,7 @@ macro_rules! diagnostics {
             pub const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
 
             /// The wire array: field k in `diag[k]`, the entries beyond [`Self::NAMES`] 0.
-            pub fn to_wire(&self) -> [f64; ::plant::bus::MAX_DIAG] {
+            pub fn to_wire(self) -> [f64; ::plant::bus::MAX_DIAG] {
                 let values = [$(self.$field),*];
                 let mut wire = [0.0; ::plant::bus::MAX_DIAG];
                 wire[..values.len()].copy_from_slice(&values);
