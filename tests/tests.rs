@@ -20,6 +20,8 @@ mod ch5;
 mod golden;
 // The house rules read from the sources: file lengths, no import circles.
 mod house;
+// Every gain of every law, defaults included, refused by name as NaN or ±inf by `fleet check`.
+mod gains;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);

@@ -13,8 +13,9 @@
 //! per tick, so a case is anything from white noise to long constant stretches that let
 //! integrators, observers and adaptive gains build up.
 //!
-//! Also: every number of `[control.gains]` in every bundled scenario, in turn NaN, +inf or −inf,
-//! is refused by [`control::validate`], naming the gain (the scenario's own numbers are
+//! Also: every number of `[control.gains]` in every bundled scenario, and every gain every law
+//! reads (defaults included, [`control::gain_keys`]), in turn NaN, +inf or −inf, is refused by
+//! [`control::validate`], naming the gain (the scenario's own numbers are
 //! `plant/tests/properties.rs`' business).
 //!
 //! Failure persistence is off: a case found becomes a named test here, not a regression file.
@@ -56,16 +57,19 @@ fn bundled() -> &'static [(String, Scenario)] {
     })
 }
 
-/// splitmix64: the per-tick inputs come from here, so a case is one seed, cheap to shrink.
-struct Rng(u64);
+/// The per-tick inputs come from one keyed stream of the case's seed ([`plant::keyed`]), so a
+/// case is one seed, cheap to shrink.
+struct Rng(rand::rngs::Xoshiro256PlusPlus);
 
 impl Rng {
+    /// Domain of the property tests' streams ("agents/p").
+    const DOMAIN: u64 = 0x6167_656e_7473_2f70;
+
+    fn new(seed: u64) -> Self {
+        Self(plant::keyed::stream(seed, Self::DOMAIN, &[]))
+    }
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        rand::Rng::next_u64(&mut self.0)
     }
     /// Uniform in [0, 1).
     fn unit(&mut self) -> f64 {
@@ -118,20 +122,6 @@ fn broadcast(rng: &mut Rng, p: f64, b: &mut Broadcast, psi_max: f64, n: usize) {
     }
 }
 
-/// What δ does to a broadcast on a faded link (eq. 4.11): states scaled, flags clean.
-fn faded(b: &Broadcast, d: f64) -> Broadcast {
-    Broadcast {
-        x: d * b.x,
-        y: d * b.y,
-        phi: d * b.phi,
-        v: d * b.v,
-        w: d * b.w,
-        vel: b.vel.map(|x| d * x),
-        acc: b.acc.map(|x| d * x),
-        ..*b
-    }
-}
-
 /// How one link behaves during a case.
 struct LinkState {
     from: VehicleId,
@@ -144,7 +134,7 @@ struct LinkState {
 /// Drive vehicle `me` of `s` for `ticks` ticks from tick `k0` with inputs from `seed`; panics
 /// (proptest reports the case) at the first non-finite or out-of-range output.
 fn drive(s: &Scenario, me: VehicleId, seed: u64, k0: u64, ticks: u64) -> Result<(), TestCaseError> {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut agent = Agent::new(s, me).expect("a bundled scenario builds");
     let v = &s.vehicle;
     let n = s.n_followers();
@@ -217,7 +207,7 @@ fn drive(s: &Scenario, me: VehicleId, seed: u64, k0: u64, ticks: u64) -> Result<
                     delta,
                     delta_mean: l.delta_mean,
                     sent: l.sent,
-                    received: faded(&l.sent, delta),
+                    received: l.sent.faded(delta),
                 });
             }
         }
@@ -386,6 +376,65 @@ fn every_non_finite_gain_is_refused_by_name() {
         }
     }
     assert!(tried > 30, "only {tried} gains tried");
+    assert!(
+        failures.is_empty(),
+        "{} of {tried} non-finite gains not refused by name:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// Every gain every law reads — its defaults included, not only what a bundled file writes
+/// ([`control::gain_keys`]) — set to NaN, +inf and −inf, and for a two-channel gain each channel
+/// in turn NaN or ±inf beside a legal other one, is refused naming `control.gains.<key>`, on a
+/// bundled scenario of that law.
+#[test]
+fn every_gain_of_every_law_refuses_non_finite_values() {
+    let mut tried = 0;
+    let mut failures = Vec::new();
+    for law in control::KNOWN_LAWS {
+        let (name, s) = bundled()
+            .iter()
+            .find(|(_, s)| s.control.law == *law)
+            .expect("a bundled scenario per law");
+        let keys = control::gain_keys(law);
+        assert!(keys.len() >= 10, "{law}: {} keys", keys.len());
+        for g in &keys {
+            let mut values: Vec<toml::Value> = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
+                .map(toml::Value::Float)
+                .to_vec();
+            if g.channels() == 2 {
+                let other = |j: usize| {
+                    g.default
+                        .as_ref()
+                        .and_then(|d| d.as_array()?.get(j).cloned())
+                        .unwrap_or(toml::Value::Float(1.0))
+                };
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let bad = toml::Value::Float(bad);
+                    values.push(toml::Value::Array(vec![bad.clone(), other(1)]));
+                    values.push(toml::Value::Array(vec![other(0), bad]));
+                }
+            }
+            for v in values {
+                let mut t = s.clone();
+                t.control.gains.insert(g.key.to_string(), v.clone());
+                tried += 1;
+                let named = format!("control.gains.{}", g.key);
+                match control::validate(&t) {
+                    Ok(_) => failures.push(format!("{name}: {} = {v}: accepted", g.key)),
+                    Err(e) if !e.to_string().contains(&named) => {
+                        failures.push(format!("{name}: {} = {v}: refused as {e}", g.key))
+                    }
+                    Err(_) => {}
+                }
+                for f in &t.followers {
+                    assert!(control::build(&t, f.id).is_err(), "{name}: {} = {v}", g.key);
+                }
+            }
+        }
+    }
+    assert!(tried > 500, "only {tried} settings tried");
     assert!(
         failures.is_empty(),
         "{} of {tried} non-finite gains not refused by name:\n{}",

@@ -28,54 +28,80 @@
 //! `control.baseline` is the same law without its fault terms: no 1/(1 − γ_max), no τ_ϑ (the
 //! Lipschitz term, which is not about faults, stays; so does the division by δ*).
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::{Control, FaultKind};
-use serde::{Deserialize, Serialize};
 
-use super::consensus::{self, Consensus, Fold, OffsetFrame, sat, sig2};
-use super::ftcc_smc::{non_negative, positive};
-use super::min2;
-use super::{Input, Law, Output, parse_gains};
+use super::consensus::{self, Consensus, sat, sig2};
+use super::gains::{self, ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::{Input, Law, Output};
 use crate::error::GainsError;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_itsm";
 
+diagnostics! {
+    /// What [`FtccItsm`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// e1, drive channel, m.
+        e1_v,
+        /// e1, steering channel, rad.
+        e1_w,
+        /// e2 = ė1, drive channel, m/s.
+        e2_v,
+        /// e2, steering channel, rad/s.
+        e2_w,
+        /// s of eq. 4.33, drive, m/s.
+        s_v,
+        /// s, steering, rad/s.
+        s_w,
+        /// the integral of eq. 4.33, drive, m/s.
+        int_v,
+        /// … steering, rad/s.
+        int_w,
+        /// n̂·E_xy, m.
+        lateral,
+        /// E_φ, heading sum over faded headings, logged only (not used), rad.
+        heading,
+        /// λ, rad.
+        fold,
+        /// E_x of eq. 4.10, m.
+        raw_x,
+        /// E_y, m.
+        raw_y,
+        /// E_ψ, rad.
+        raw_psi,
+        /// v̇_d, m/s².
+        a_v,
+        /// ẇ_d, rad/s².
+        a_w,
+        /// τ_ϑ, the bound term, drive, N·m (before 1/(1 − γ_max)).
+        theta_drive,
+        /// … steering, N·m.
+        theta_steer,
+        /// τ_N, drive, before saturation, N·m.
+        tau_drive,
+        /// τ_N, steering, before saturation, N·m.
+        tau_steer,
+        /// 1 drive + 2 steering.
+        saturated,
+        /// W_i.
+        weight,
+        /// ψ_S, rad.
+        psi_ref,
+        /// v_S, m/s.
+        v_ref,
+    }
+}
+
 /// Names of [`Output::diag`] written by [`FtccItsm`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "e1_v",        // 0: e1, drive channel, m
-    "e1_w",        // 1: e1, steering channel, rad
-    "e2_v",        // 2: e2 = ė1, drive channel, m/s
-    "e2_w",        // 3: e2, steering channel, rad/s
-    "s_v",         // 4: s of eq. 4.33, drive, m/s
-    "s_w",         // 5: s, steering, rad/s
-    "int_v",       // 6: the integral of eq. 4.33, drive, m/s
-    "int_w",       // 7: … steering, rad/s
-    "lateral",     // 8: n̂·E_xy, m
-    "heading",     // 9: E_φ, heading sum over faded headings, logged only (not used), rad
-    "fold",        // 10: λ, rad
-    "raw_x",       // 11: E_x of eq. 4.10, m
-    "raw_y",       // 12: E_y, m
-    "raw_psi",     // 13: E_ψ, rad
-    "a_v",         // 14: v̇_d, m/s²
-    "a_w",         // 15: ẇ_d, rad/s²
-    "theta_drive", // 16: τ_ϑ, the bound term, drive, N·m (before 1/(1 − γ_max))
-    "theta_steer", // 17: … steering, N·m
-    "tau_drive",   // 18: τ_N, drive, before saturation, N·m
-    "tau_steer",   // 19: τ_N, steering, before saturation, N·m
-    "saturated",   // 20: 1 drive + 2 steering
-    "weight",      // 21: W_i
-    "psi_ref",     // 22: ψ_S, rad
-    "v_ref",       // 23: v_S, m/s
-];
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
 
 /// Gains of `ftcc_itsm`, read from `[control.gains]`; every key is optional. The thesis prints
 /// none; the defaults are the ones `scenarios/ch4-fading-faults.toml` was tuned with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// k₁ of eq. 4.33, on sig(e2)^(n₁/m₁), per channel (default [3, 20]).
     pub k1: [f64; 2],
@@ -98,55 +124,17 @@ pub struct Gains {
     /// ϑ̄ of Assumption 3, the known bound of the additive faults per channel, N·m
     /// (default [0.1, 0.1]).
     pub theta_bar: [f64; 2],
-    /// ζ (default 1).
-    pub zeta: f64,
-    /// μ₁ per channel (default [0.5, 5]).
-    pub mu1: [f64; 2],
-    /// μ₂ per channel (default [0.5, 5]).
-    pub mu2: [f64; 2],
-    /// φ of sat(s/φ), (m/s, rad/s) (default [0.02, 0.2]).
-    pub boundary: [f64; 2],
-    /// k_lat of the fold, rad per m (default 4).
-    pub k_lateral: f64,
-    /// k_head of the fold (default 1.4).
-    pub k_heading: f64,
-    /// λ_max, rad (default 0.5).
-    pub fold_max: f64,
-    /// Frame of the offsets (default `world`).
-    pub offset_frame: OffsetFrame,
-    /// Divide the faded fields by δ* (default true).
-    pub compensate_fading: bool,
-    /// Extrapolate broadcasts over their age (default true).
-    pub predict: bool,
-    /// Broadcasts older than this are ignored, s (default 0.5).
-    pub max_age: f64,
+    /// ζ, μ₁, μ₂ and the boundary layer φ of sat(s/φ) (defaults 1, [0.5, 5], [0.5, 5],
+    /// [0.02, 0.2]).
+    pub lipschitz: Lipschitz,
+    /// The fold (4, 1.4, 0.5), the offsets' frame (`world`), fading compensation (on),
+    /// prediction (on), `max_age` (0.5 s).
+    pub consensus: ConsensusGains,
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            k1: [3.0, 20.0],
-            k2: [3.0, 100.0],
-            k3: [4.0, 30.0],
-            k4: [1.0, 1.0],
-            a1: [7, 9],
-            a2: [7, 11],
-            a3: [5, 7],
-            a4: [9, 7],
-            gamma_max: 0.45,
-            theta_bar: [0.1, 0.1],
-            zeta: 1.0,
-            mu1: [0.5, 5.0],
-            mu2: [0.5, 5.0],
-            boundary: [0.02, 0.2],
-            k_lateral: 4.0,
-            k_heading: 1.4,
-            fold_max: 0.5,
-            offset_frame: OffsetFrame::World,
-            compensate_fading: true,
-            predict: true,
-            max_age: 0.5,
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
 }
 
@@ -155,44 +143,61 @@ fn ratio(p: [u32; 2]) -> f64 {
 }
 
 impl Gains {
+    /// The Lipschitz term's defaults.
+    pub const LIPSCHITZ: Lipschitz = Lipschitz {
+        zeta: 1.0,
+        mu1: [0.5, 5.0],
+        mu2: [0.5, 5.0],
+        boundary: [0.02, 0.2],
+    };
+
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        let bad = |key: &str, message: String| GainsError::Invalid {
-            law: NAME.into(),
-            key: key.into(),
-            message,
-        };
-        positive(
-            NAME,
-            &[
-                ("k1", min2(g.k1)),
-                ("k2", min2(g.k2)),
-                ("k3", min2(g.k3)),
-                ("k4", min2(g.k4)),
-                ("boundary", min2(g.boundary)),
-                ("k_lateral", g.k_lateral),
-                ("k_heading", g.k_heading),
-                ("fold_max", g.fold_max),
-            ],
-        )?;
-        non_negative(
-            NAME,
-            &[
-                ("theta_bar", min2(g.theta_bar)),
-                ("zeta", g.zeta),
-                ("mu1", min2(g.mu1)),
-                ("mu2", min2(g.mu2)),
-                ("max_age", g.max_age),
-            ],
-        )?;
-        if !(g.gamma_max >= 0.0 && g.gamma_max < 1.0) {
-            return Err(bad(
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
+        g.check()?;
+        Ok(g)
+    }
+
+    /// Every key `ftcc_itsm` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range.
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            k1: r.pair("k1", [3.0, 20.0], Range::positive()),
+            k2: r.pair("k2", [3.0, 100.0], Range::positive()),
+            k3: r.pair("k3", [4.0, 30.0], Range::positive()),
+            k4: r.pair("k4", [1.0, 1.0], Range::positive()),
+            a1: r.ratio("a1", [7, 9]),
+            a2: r.ratio("a2", [7, 11]),
+            a3: r.ratio("a3", [5, 7]),
+            a4: r.ratio("a4", [9, 7]),
+            gamma_max: r.number(
                 "gamma_max",
-                format!("γ_max must lie in [0, 1), got {}", g.gamma_max),
-            ));
+                0.45,
+                Range::half_open(0.0, 1.0).because("(γ_max, eq. 4.28)"),
+            ),
+            theta_bar: r.pair("theta_bar", [0.1, 0.1], Range::non_negative()),
+            lipschitz: Lipschitz::read(r, &Self::LIPSCHITZ),
+            consensus: ConsensusGains::read(r, &ConsensusGains::CHAPTER_4),
         }
-        for (k, p) in [("a1", g.a1), ("a2", g.a2), ("a3", g.a3), ("a4", g.a4)] {
+    }
+
+    /// What a range per key cannot say: the exponents.
+    fn check(&self) -> Result<(), GainsError> {
+        let bad = |key: &str, message: String| gains::invalid(NAME, key, message);
+        for (k, p) in [
+            ("a1", self.a1),
+            ("a2", self.a2),
+            ("a3", self.a3),
+            ("a4", self.a4),
+        ] {
             if p.iter().any(|&x| x == 0 || x % 2 == 0) {
                 return Err(bad(
                     k,
@@ -200,34 +205,25 @@ impl Gains {
                 ));
             }
         }
-        if ratio(g.a3) >= 1.0 {
+        if ratio(self.a3) >= 1.0 {
             return Err(bad(
                 "a3",
                 format!(
                     "n₃/m₃ must be below 1 (finite-time reaching), got {:?}",
-                    g.a3
+                    self.a3
                 ),
             ));
         }
-        if ratio(g.a4) <= 1.0 {
+        if ratio(self.a4) <= 1.0 {
             return Err(bad(
                 "a4",
                 format!(
                     "p₃/q₃ must be above 1 (fast reaching far from s = 0), got {:?}",
-                    g.a4
+                    self.a4
                 ),
             ));
         }
-        Ok(g)
-    }
-
-    /// The fold's gains.
-    pub fn fold(&self) -> Fold {
-        Fold {
-            k_lateral: self.k_lateral,
-            k_heading: self.k_heading,
-            max: self.fold_max,
-        }
+        Ok(())
     }
 
     /// The fixed-time bound of eq. 4.32 per channel, T < (1/k₃) m₃/(m₃ − n₃) + (1/k₄) q₃/(p₃ −
@@ -265,13 +261,12 @@ impl Gains {
             ));
         }
         w.extend(fault_bounds(scenario, self.gamma_max, self.theta_bar));
-        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
-        if !self.compensate_fading && !scenario.fading.is_empty() {
-            w.push(
-                "compensate_fading = false: faded positions are used as received, biased by δ*"
-                    .into(),
-            );
-        }
+        w.extend(consensus::feasibility(
+            scenario,
+            self.consensus.offset_frame,
+            NAME,
+        ));
+        w.extend(self.consensus.fading_warning(scenario));
         w
     }
 }
@@ -341,7 +336,7 @@ pub struct FtccItsm {
     /// ‖L_m + B‖₂ √N of eq. 4.31 (the graph is known to every vehicle, as the thesis assumes).
     graph_bound: f64,
     /// ∫₀ᵗ (k₁ sig(e2)^a₁ + k₂ sig(e1)^a₂) dτ of eq. 4.33, per channel.
-    integral: Vector2<f64>,
+    integral: Channels,
 }
 
 impl FtccItsm {
@@ -354,13 +349,7 @@ impl FtccItsm {
 
     /// The law with explicit gains (the rest from `scenario`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let consensus = Consensus::for_scenario(
-            scenario,
-            gains.offset_frame,
-            gains.fold(),
-            gains.max_age,
-            gains.predict,
-        );
+        let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         Self {
             me,
             gains,
@@ -368,7 +357,7 @@ impl FtccItsm {
             consensus,
             baseline: scenario.control.baseline,
             graph_bound: consensus::graph_norm(scenario) * (scenario.n_followers() as f64).sqrt(),
-            integral: Vector2::zeros(),
+            integral: Channels::zeros(),
         }
     }
 
@@ -378,7 +367,7 @@ impl FtccItsm {
     }
 
     /// The integral of eq. 4.33 so far.
-    pub fn integral(&self) -> Vector2<f64> {
+    pub fn integral(&self) -> Channels {
         self.integral
     }
 }
@@ -386,12 +375,12 @@ impl FtccItsm {
 impl Law for FtccItsm {
     fn step(&mut self, input: &Input) -> Output {
         let g = &self.gains;
-        let e = self.consensus.errors(input, g.compensate_fading);
+        let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let (k1, k2, k3, k4) = (
-            Vector2::from(g.k1),
-            Vector2::from(g.k2),
-            Vector2::from(g.k3),
-            Vector2::from(g.k4),
+            Channels::from(g.k1),
+            Channels::from(g.k2),
+            Channels::from(g.k3),
+            Channels::from(g.k4),
         );
         let surface_rate = k1.component_mul(&sig2(&e.e2, ratio(g.a1)))
             + k2.component_mul(&sig2(&e.e1, ratio(g.a2)));
@@ -401,15 +390,15 @@ impl Law for FtccItsm {
             + k3.component_mul(&sig2(&s, ratio(g.a3)))
             + k4.component_mul(&sig2(&s, ratio(g.a4)));
         for k in 0..2 {
-            let lipschitz = g.zeta * (g.mu1[k] * e.e1[k].abs() + g.mu2[k] * e.e2[k].abs());
-            bracket[k] += lipschitz * sat(s[k], g.boundary[k]);
+            let lipschitz = g.lipschitz.bound(k, e.e1[k], e.e2[k]);
+            bracket[k] += lipschitz * sat(s[k], g.lipschitz.boundary[k]);
         }
         let a = e.slot.omega_dot - bracket / w;
         let tau_eq = consensus::computed_torque(&self.model, &input.meas, &a);
 
         // The fault terms: the bound term in the direction z = B̄ M̄⁻¹ s, and 1/(1 − γ_max).
         let (theta, scale) = if self.baseline {
-            (Vector2::zeros(), 1.0)
+            (Channels::zeros(), 1.0)
         } else {
             let psi = input.meas.psi;
             let map = self.model.b_bar(psi)
@@ -418,11 +407,13 @@ impl Law for FtccItsm {
                     .m_bar(psi)
                     .try_inverse()
                     .unwrap_or_else(nalgebra::Matrix2::identity);
-            let z = map * s;
+            let z = Channels::from_vector(map * s.to_vector());
             let kappa = self.graph_bound / w;
-            let theta = Vector2::new(
-                -kappa * g.theta_bar[0] * sat(z.x, map[(0, 0)].abs() * g.boundary[0]),
-                -kappa * g.theta_bar[1] * sat(z.y, map[(1, 1)].abs() * g.boundary[1]),
+            let theta = Channels::new(
+                -kappa * g.theta_bar[0] * sat(z.drive, map[(0, 0)].abs() * g.lipschitz.boundary[0]),
+                -kappa
+                    * g.theta_bar[1]
+                    * sat(z.steering, map[(1, 1)].abs() * g.lipschitz.boundary[1]),
             );
             (theta, 1.0 / (1.0 - g.gamma_max))
         };
@@ -439,40 +430,39 @@ impl Law for FtccItsm {
             reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
             ..Default::default()
         };
-        let diag = [
-            e.e1.x,
-            e.e1.y,
-            e.e2.x,
-            e.e2.y,
-            s.x,
-            s.y,
-            self.integral.x,
-            self.integral.y,
-            e.lateral,
-            e.raw.phi,
-            e.fold,
-            e.raw.xy.x,
-            e.raw.xy.y,
-            e.raw.psi,
-            a.x,
-            a.y,
-            theta.x,
-            theta.y,
-            raw.x,
-            raw.y,
+        let diag = Diagnostics {
+            e1_v: e.e1.drive,
+            e1_w: e.e1.steering,
+            e2_v: e.e2.drive,
+            e2_w: e.e2.steering,
+            s_v: s.drive,
+            s_w: s.steering,
+            int_v: self.integral.drive,
+            int_w: self.integral.steering,
+            lateral: e.lateral,
+            heading: e.raw.phi,
+            fold: e.fold,
+            raw_x: e.raw.xy.x,
+            raw_y: e.raw.xy.y,
+            raw_psi: e.raw.psi,
+            a_v: a.drive,
+            a_w: a.steering,
+            theta_drive: theta.drive,
+            theta_steer: theta.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
-            e.weight,
-            e.slot.psi,
-            e.slot.omega.x,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            weight: e.weight,
+            psi_ref: e.slot.psi,
+            v_ref: e.slot.omega.drive,
+        };
+        out.diag = diag.to_wire();
         out
     }
 
     fn reset(&mut self) {
         self.consensus.reset();
-        self.integral = Vector2::zeros();
+        self.integral = Channels::zeros();
     }
 
     fn name(&self) -> &'static str {
@@ -483,7 +473,7 @@ impl Law for FtccItsm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::ftcc_smc::testkit::{diag, run, scenario};
+    use crate::control::testkit::{ch4_scenario as scenario, diag, run_follower as run};
     use crate::control::validate;
     use approx::assert_relative_eq;
 

@@ -22,53 +22,81 @@
 //! `control.baseline` drops the robust switching terms, K₂ and the Lipschitz term: what is left
 //! is a linear consensus law over the same surface, still dividing by δ*.
 
-use nalgebra::Vector2;
+use crate::control::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::Control;
-use serde::{Deserialize, Serialize};
 
-use super::consensus::{self, Consensus, Fold, OffsetFrame, sat};
-use super::min2;
-use super::{Input, Law, Output, parse_gains};
+use super::consensus::{self, Consensus, sat};
+use super::gains::{ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::{Input, Law, Output};
 use crate::error::GainsError;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_smc";
 
-/// Names of [`Output::diag`] written by [`FtccSmc`], in order.
-pub const DIAGNOSTICS: &[&str] = &[
-    "e1_v",        // 0: e1, drive channel: t̂·E_xy, m
-    "e1_w",        // 1: e1, steering channel: E_ψ + λ, rad
-    "e2_v",        // 2: e2 = ė1, drive channel, m/s
-    "e2_w",        // 3: e2, steering channel, rad/s
-    "s_v",         // 4: s = e2 + C e1, drive, m/s
-    "s_w",         // 5: s, steering, rad/s
-    "lateral",     // 6: n̂·E_xy, lateral consensus error, m
-    "heading",     // 7: E_φ, heading sum over faded headings, logged only (not used), rad
-    "fold",        // 8: λ, rad
-    "raw_x",       // 9: E_x of eq. 4.10, m
-    "raw_y",       // 10: E_y, m
-    "raw_psi",     // 11: E_ψ, rad
-    "raw_v",       // 12: E_v, m/s
-    "raw_w",       // 13: E_w, rad/s
-    "a_v",         // 14: v̇_d, m/s²
-    "a_w",         // 15: ẇ_d, rad/s²
-    "tau_drive",   // 16: τ₁ before saturation, N·m
-    "tau_steer",   // 17: τ₂ before saturation, N·m
-    "saturated",   // 18: 1 drive + 2 steering
-    "weight",      // 19: W_i = b_i + Σ a_ij heard
-    "n_consensus", // 20: vehicles in the sums, leader included
-    "psi_ref",     // 21: ψ_S, the slot's steering angle, rad
-    "v_ref",       // 22: v_S, the slot's speed, m/s
-    "leader_age",  // 23: age of the leader's broadcast, s (−1: not heard)
-];
+diagnostics! {
+    /// What [`FtccSmc`] logs each tick ([`Output::diag`], in this order).
+    pub struct Diagnostics {
+        /// e1, drive channel: t̂·E_xy, m.
+        e1_v,
+        /// e1, steering channel: E_ψ + λ, rad.
+        e1_w,
+        /// e2 = ė1, drive channel, m/s.
+        e2_v,
+        /// e2, steering channel, rad/s.
+        e2_w,
+        /// s = e2 + C e1, drive, m/s.
+        s_v,
+        /// s, steering, rad/s.
+        s_w,
+        /// n̂·E_xy, lateral consensus error, m.
+        lateral,
+        /// E_φ, heading sum over faded headings, logged only (not used), rad.
+        heading,
+        /// λ, rad.
+        fold,
+        /// E_x of eq. 4.10, m.
+        raw_x,
+        /// E_y, m.
+        raw_y,
+        /// E_ψ, rad.
+        raw_psi,
+        /// E_v, m/s.
+        raw_v,
+        /// E_w, rad/s.
+        raw_w,
+        /// v̇_d, m/s².
+        a_v,
+        /// ẇ_d, rad/s².
+        a_w,
+        /// τ₁ before saturation, N·m.
+        tau_drive,
+        /// τ₂ before saturation, N·m.
+        tau_steer,
+        /// 1 drive + 2 steering.
+        saturated,
+        /// W_i = b_i + Σ a_ij heard.
+        weight,
+        /// vehicles in the sums, leader included.
+        n_consensus,
+        /// ψ_S, the slot's steering angle, rad.
+        psi_ref,
+        /// v_S, the slot's speed, m/s.
+        v_ref,
+        /// age of the leader's broadcast, s (−1: not heard).
+        leader_age,
+    }
+}
 
-/// Gains of `ftcc_smc`, read from `[control.gains]`; every key is optional. The thesis prints no
-/// gains for chapter 4; the defaults are the ones `scenarios/ch4-fading.toml` was tuned with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// Names of [`Output::diag`] written by [`FtccSmc`], in order.
+pub const DIAGNOSTICS: &[&str] = Diagnostics::NAMES;
+
+/// Gains of `ftcc_smc`, read from `[control.gains]` ([`Gains::read`]); every key is optional.
+/// The thesis prints no gains for chapter 4; the defaults are the ones
+/// `scenarios/ch4-fading.toml` was tuned with.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gains {
     /// c of eq. 4.16 per channel (drive, steering), 1/s (default [1, 12]).
     pub c: [f64; 2],
@@ -76,114 +104,53 @@ pub struct Gains {
     pub k1: [f64; 2],
     /// k₂ of eq. 4.15, switching gain, (m/s², rad/s²) (default [0.05, 2]).
     pub k2: [f64; 2],
-    /// ζ of eq. 4.15 (default 1).
-    pub zeta: f64,
-    /// μ₁ of Assumption 2, per channel, (1/s², 1/s²) (default [0.5, 5]).
-    pub mu1: [f64; 2],
-    /// μ₂ of Assumption 2, per channel, 1/s (default [0.5, 5]).
-    pub mu2: [f64; 2],
-    /// φ, boundary layer of sat(s/φ) replacing sign(s), (m/s, rad/s) (default [0.05, 0.5]).
-    pub boundary: [f64; 2],
-    /// k_lat of the fold, rad per m (default 4).
-    pub k_lateral: f64,
-    /// k_head of the fold, rad per rad (default 1.4).
-    pub k_heading: f64,
-    /// λ_max, the fold's bound, rad (default 0.5).
-    pub fold_max: f64,
-    /// Frame of the followers' offsets: `world` (the thesis' Δ_iL, default) or `leader`.
-    pub offset_frame: OffsetFrame,
-    /// Divide the faded fields by δ* (eq. 4.11; default true). False only for the sweep's
-    /// strawman.
-    pub compensate_fading: bool,
-    /// Extrapolate each broadcast over its age (default true).
-    pub predict: bool,
-    /// Broadcasts older than this are ignored, s (default 0.5; never below one period).
-    pub max_age: f64,
+    /// ζ, μ₁, μ₂ of eq. 4.15 / Assumption 2 and the boundary layer φ of sat(s/φ) replacing
+    /// sign(s) (defaults 1, [0.5, 5], [0.5, 5], [0.05, 0.5]).
+    pub lipschitz: Lipschitz,
+    /// The fold (k_lat 4, k_head 1.4, λ_max 0.5), the offsets' frame (`world`, the thesis'
+    /// Δ_iL), fading compensation (on; off only for the sweep's strawman), prediction (on) and
+    /// `max_age` (0.5 s).
+    pub consensus: ConsensusGains,
 }
 
 impl Default for Gains {
     fn default() -> Self {
-        Self {
-            c: [1.0, 12.0],
-            k1: [2.0, 24.0],
-            k2: [0.05, 2.0],
-            zeta: 1.0,
-            mu1: [0.5, 5.0],
-            mu2: [0.5, 5.0],
-            boundary: [0.05, 0.5],
-            k_lateral: 4.0,
-            k_heading: 1.4,
-            fold_max: 0.5,
-            offset_frame: OffsetFrame::World,
-            compensate_fading: true,
-            predict: true,
-            max_age: 0.5,
-        }
+        Self::read(&mut Reader::defaults(NAME))
     }
-}
-
-/// Range checks shared by the chapter 4 laws: each `(key, value)` must be a positive number.
-pub(crate) fn positive(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
-    for (k, v) in pairs {
-        if !(v.is_finite() && *v > 0.0) {
-            return Err(GainsError::Invalid {
-                law: law.into(),
-                key: (*k).into(),
-                message: format!("must be a positive number, got {v}"),
-            });
-        }
-    }
-    Ok(())
-}
-
-/// … and `≥ 0`.
-pub(crate) fn non_negative(law: &str, pairs: &[(&str, f64)]) -> Result<(), GainsError> {
-    for (k, v) in pairs {
-        if !(v.is_finite() && *v >= 0.0) {
-            return Err(GainsError::Invalid {
-                law: law.into(),
-                key: (*k).into(),
-                message: format!("must be ≥ 0, got {v}"),
-            });
-        }
-    }
-    Ok(())
 }
 
 impl Gains {
+    /// The Lipschitz term's defaults.
+    pub const LIPSCHITZ: Lipschitz = Lipschitz {
+        zeta: 1.0,
+        mu1: [0.5, 5.0],
+        mu2: [0.5, 5.0],
+        boundary: [0.05, 0.5],
+    };
+
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let g: Self = parse_gains(NAME, control)?;
-        positive(
-            NAME,
-            &[
-                ("c", min2(g.c)),
-                ("k1", min2(g.k1)),
-                ("boundary", min2(g.boundary)),
-                ("k_lateral", g.k_lateral),
-                ("k_heading", g.k_heading),
-                ("fold_max", g.fold_max),
-            ],
-        )?;
-        non_negative(
-            NAME,
-            &[
-                ("k2", min2(g.k2)),
-                ("zeta", g.zeta),
-                ("mu1", min2(g.mu1)),
-                ("mu2", min2(g.mu2)),
-                ("max_age", g.max_age),
-            ],
-        )?;
+        let mut r = Reader::new(NAME, control);
+        let g = Self::read(&mut r);
+        r.finish()?;
         Ok(g)
     }
 
-    /// The fold's gains.
-    pub fn fold(&self) -> Fold {
-        Fold {
-            k_lateral: self.k_lateral,
-            k_heading: self.k_heading,
-            max: self.fold_max,
+    /// Every key `ftcc_smc` reads, with its default.
+    pub fn keys() -> Vec<GainKey> {
+        let mut r = Reader::defaults(NAME);
+        Self::read(&mut r);
+        r.keys().to_vec()
+    }
+
+    /// Reads each key with its default and range.
+    pub fn read(r: &mut Reader) -> Self {
+        Self {
+            c: r.pair("c", [1.0, 12.0], Range::positive()),
+            k1: r.pair("k1", [2.0, 24.0], Range::positive()),
+            k2: r.pair("k2", [0.05, 2.0], Range::non_negative()),
+            lipschitz: Lipschitz::read(r, &Self::LIPSCHITZ),
+            consensus: ConsensusGains::read(r, &ConsensusGains::CHAPTER_4),
         }
     }
 
@@ -209,13 +176,12 @@ impl Gains {
                 self.lateral_rate(scenario)
             ));
         }
-        w.extend(consensus::feasibility(scenario, self.offset_frame, NAME));
-        if !self.compensate_fading && !scenario.fading.is_empty() {
-            w.push(
-                "compensate_fading = false: faded positions are used as received, biased by δ*"
-                    .into(),
-            );
-        }
+        w.extend(consensus::feasibility(
+            scenario,
+            self.consensus.offset_frame,
+            NAME,
+        ));
+        w.extend(self.consensus.fading_warning(scenario));
         w
     }
 
@@ -230,7 +196,7 @@ impl Gains {
                 .speed()
             })
             .fold(0.0, f64::max);
-        vmax * (self.k_lateral / scenario.vehicle.l).sqrt()
+        vmax * (self.consensus.fold.k_lateral / scenario.vehicle.l).sqrt()
     }
 }
 
@@ -255,13 +221,7 @@ impl FtccSmc {
     /// The law with explicit gains (the rest from `scenario`: nominal car, path, leader kind,
     /// `control.baseline`).
     pub fn with_gains(me: VehicleId, gains: Gains, scenario: &Scenario) -> Self {
-        let consensus = Consensus::for_scenario(
-            scenario,
-            gains.offset_frame,
-            gains.fold(),
-            gains.max_age,
-            gains.predict,
-        );
+        let consensus = Consensus::for_scenario(scenario, &gains.consensus);
         Self {
             me,
             gains,
@@ -280,18 +240,19 @@ impl FtccSmc {
 impl Law for FtccSmc {
     fn step(&mut self, input: &Input) -> Output {
         let g = &self.gains;
-        let e = self.consensus.errors(input, g.compensate_fading);
-        let c = Vector2::new(g.c[0], g.c[1]);
+        let e = self.consensus.errors(input, g.consensus.compensate_fading);
+        let c = Channels::new(g.c[0], g.c[1]);
         let s = e.e2 + c.component_mul(&e.e1);
         let w = if e.weight > 0.0 { e.weight } else { 1.0 };
-        let mut push = Vector2::zeros();
+        let mut push = Channels::zeros();
         for k in 0..2 {
             let robust = if self.baseline {
                 0.0
             } else {
-                g.k2[k] + g.zeta * (g.mu1[k] * e.e1[k].abs() + g.mu2[k] * e.e2[k].abs())
+                g.k2[k] + g.lipschitz.bound(k, e.e1[k], e.e2[k])
             };
-            push[k] = -c[k] * e.e2[k] - g.k1[k] * s[k] - robust * sat(s[k], g.boundary[k]);
+            push[k] =
+                -c[k] * e.e2[k] - g.k1[k] * s[k] - robust * sat(s[k], g.lipschitz.boundary[k]);
         }
         let a = e.slot.omega_dot + push / w;
         let raw = consensus::computed_torque(&self.model, &input.meas, &a);
@@ -306,34 +267,33 @@ impl Law for FtccSmc {
             reference: [e.slot.pos.x, e.slot.pos.y, e.slot.heading],
             ..Default::default()
         };
-        let diag = [
-            e.e1.x,
-            e.e1.y,
-            e.e2.x,
-            e.e2.y,
-            s.x,
-            s.y,
-            e.lateral,
-            e.raw.phi,
-            e.fold,
-            e.raw.xy.x,
-            e.raw.xy.y,
-            e.raw.psi,
-            e.raw.v,
-            e.raw.w,
-            a.x,
-            a.y,
-            raw.x,
-            raw.y,
+        let diag = Diagnostics {
+            e1_v: e.e1.drive,
+            e1_w: e.e1.steering,
+            e2_v: e.e2.drive,
+            e2_w: e.e2.steering,
+            s_v: s.drive,
+            s_w: s.steering,
+            lateral: e.lateral,
+            heading: e.raw.phi,
+            fold: e.fold,
+            raw_x: e.raw.xy.x,
+            raw_y: e.raw.xy.y,
+            raw_psi: e.raw.psi,
+            raw_v: e.raw.v,
+            raw_w: e.raw.w,
+            a_v: a.drive,
+            a_w: a.steering,
+            tau_drive: raw.drive,
+            tau_steer: raw.steering,
             saturated,
-            e.weight,
-            f64::from(e.terms),
-            e.slot.psi,
-            e.slot.omega.x,
-            e.leader_age,
-        ];
-        debug_assert_eq!(diag.len(), DIAGNOSTICS.len());
-        out.diag[..diag.len()].copy_from_slice(&diag);
+            weight: e.weight,
+            n_consensus: f64::from(e.terms),
+            psi_ref: e.slot.psi,
+            v_ref: e.slot.omega.drive,
+            leader_age: e.leader_age,
+        };
+        out.diag = diag.to_wire();
         out
     }
 
@@ -346,98 +306,10 @@ impl Law for FtccSmc {
     }
 }
 
-/// A closed loop for the chapter 4 laws' tests: the plant's own `Sim` (RK4, actuators, faults,
-/// noise as the scenario says) and one follower that hears only the (virtual) leader.
-#[cfg(test)]
-pub(crate) mod testkit {
-    use plant::bus::{Broadcast, LEADER, TruthState};
-    use plant::{Scenario, Sim};
-
-    use crate::control::{Input, Law, Neighbour, Output};
-
-    /// The chapter 4 path (eq. 4.45 at u = 0.5t + 3π/2) and car, one follower pinned to the
-    /// leader with offset 0, starting `start` = (along, left, heading°) off its slot; `extra` is
-    /// appended (gains, faults, noise, …).
-    pub fn scenario(law: &str, start: [f64; 3], extra: &str) -> Scenario {
-        let (x, y) = (
-            start[0] * 26.57f64.to_radians().cos() - start[1] * 26.57f64.to_radians().sin(),
-            start[0] * 26.57f64.to_radians().sin() + start[1] * 26.57f64.to_radians().cos(),
-        );
-        let text = format!(
-            r#"
-            name = "ch4-unit"
-            duration_s = 12.0
-            [vehicle]
-            tau_max = [5.0, 0.5]
-            psi_max = 1.2
-            [leader]
-            path = {{ kind = "lissajous", amplitude = [1.0, 1.0], omega = [-1.0, 0.5], phase = [3.141592653589793, 4.71238898038469] }}
-            [[followers]]
-            id = 1
-            initial = {{ x = {x}, y = {y}, phi_deg = {}, v = 1.118 }}
-            [control]
-            law = "{law}"
-            {extra}
-            "#,
-            26.57 + start[2]
-        );
-        let s = Scenario::parse(&text, std::path::Path::new("unit.toml")).expect("parses");
-        s.validate(std::path::Path::new("unit.toml"))
-            .expect("valid");
-        s
-    }
-
-    /// Runs `law` as follower 1 of `s` for its duration; `observe(t, output, truth)` each tick.
-    pub fn run(
-        s: &Scenario,
-        law: &mut dyn Law,
-        mut observe: impl FnMut(f64, &Output, &TruthState),
-    ) {
-        let mut sim = Sim::new(s);
-        let leader = Neighbour {
-            id: LEADER,
-            weight: 1.0,
-            state: Broadcast::default(),
-            delta_mean: 1.0,
-            fresh: true,
-            offset: [0.0; 2],
-        };
-        for k in 0..s.ticks() {
-            let t = k as f64 * s.timing.control_period_s;
-            let meas = sim.measurements()[1];
-            let input = Input {
-                t,
-                dt: s.timing.control_period_s,
-                me: 1,
-                offset: [0.0; 2],
-                meas,
-                leader: Some(&leader),
-                neighbours: &[],
-            };
-            let out = law.step(&input);
-            assert!(
-                out.tau.iter().all(|x| x.is_finite()),
-                "non-finite torque at t = {t}"
-            );
-            sim.set_command(1, out.tau, true);
-            observe(t, &out, &sim.truth()[1]);
-            sim.step();
-        }
-    }
-
-    /// The diagnostic `name` of `law`.
-    pub fn diag(out: &Output, names: &[&str], name: &str) -> f64 {
-        out.diag[names
-            .iter()
-            .position(|n| *n == name)
-            .expect("a diagnostic of the law")]
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use super::testkit::{diag, run, scenario};
     use super::*;
+    use crate::control::testkit::{ch4_scenario as scenario, diag, run_follower as run};
     use crate::control::{build, validate};
 
     /// Theorem 2 on the nominal model (no noise, no mismatch, clean links). From 10 cm behind,
