@@ -8,7 +8,6 @@
 //! (`plant`, `channel`); the laws here are pure: no I/O, no clock, no iceoryx2 — time comes in
 //! with the input, so a law can be replayed in-process against recorded inputs.
 //!
-//! - [`reference`](mod@reference): the leader's path (`Path2`) evaluated at t in closed form.
 //! - [`control`]: the [`control::Law`] trait every law implements, [`control::build`] to pick
 //!   one from a scenario, [`control::validate`] to check `[control.gains]` before a run, and one
 //!   file per law:
@@ -68,7 +67,6 @@ pub mod control;
 pub mod error;
 pub mod observer;
 pub mod process;
-pub mod reference;
 pub mod runtime;
 
 pub use error::GainsError;

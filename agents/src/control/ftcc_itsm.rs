@@ -34,8 +34,8 @@ use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::{Control, FaultKind};
 
-use super::consensus::{self, Consensus, sat, sig2};
-use super::gains::{self, ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::consensus::{self, Consensus, ConsensusGains, sat, sig2};
+use super::gains::{self, GainKey, Lipschitz, Range, Reader};
 use super::{Input, Law, Output};
 use crate::error::GainsError;
 

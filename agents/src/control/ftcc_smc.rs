@@ -28,8 +28,8 @@ use plant::VehicleParams;
 use plant::bus::VehicleId;
 use plant::scenario::Control;
 
-use super::consensus::{self, Consensus, sat};
-use super::gains::{ConsensusGains, GainKey, Lipschitz, Range, Reader};
+use super::consensus::{self, Consensus, ConsensusGains, sat};
+use super::gains::{GainKey, Lipschitz, Range, Reader};
 use super::{Input, Law, Output};
 use crate::error::GainsError;
 
@@ -189,7 +189,7 @@ impl Gains {
     fn lateral_rate(&self, scenario: &Scenario) -> f64 {
         let vmax = (0..=200)
             .map(|k| {
-                crate::reference::evaluate(
+                plant::scenario::path::evaluate(
                     &scenario.leader.path,
                     k as f64 * scenario.duration_s / 200.0,
                 )

@@ -14,17 +14,15 @@
 //! the law reads.
 //!
 //! The chapter 4–5 laws share two groups of gains, read here once each with the law's own
-//! defaults: [`ConsensusGains`] (the fold, the offset frame, fading compensation, prediction and
+//! defaults: [`super::consensus::ConsensusGains`] (the fold, the offset frame, fading compensation, prediction and
 //! freshness: every one of `ftcc_smc`, `ftcc_itsm`, `aftcc`) and [`Lipschitz`] (ζ, μ₁, μ₂ and the
 //! boundary layer of the two chapter 4 laws).
 
-use plant::Scenario;
 use plant::scenario::Control;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use toml::{Table, Value};
 
-use super::consensus::{Fold, OffsetFrame};
 use crate::error::GainsError;
 
 /// What kind of value a gain is.
@@ -436,64 +434,6 @@ fn floats(x: [f64; 2]) -> Value {
 /// A TOML value for a message: its text and type.
 fn shown(v: &Value) -> String {
     format!("{} `{v}`", v.type_str())
-}
-
-/// The consensus settings the chapter 4–5 laws share (`ftcc_smc`, `ftcc_itsm`, `aftcc`): the
-/// fold, the frame of the offsets, fading compensation, prediction and freshness. Read once by
-/// [`ConsensusGains::read`] with each law's own defaults.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConsensusGains {
-    /// The fold λ: `k_lateral` (rad of steering per m of lateral error), `k_heading` (rad per
-    /// rad) and `fold_max` (its bound, rad).
-    pub fold: Fold,
-    /// `offset_frame`: frame of the followers' offsets, `world` (the thesis' Δ_iL) or `leader`.
-    pub offset_frame: OffsetFrame,
-    /// `compensate_fading`: divide the faded fields by δ* (eq. 4.11 / 5.8). False only for the
-    /// sweep's strawman.
-    pub compensate_fading: bool,
-    /// `predict`: extrapolate each broadcast over its age.
-    pub predict: bool,
-    /// `max_age`: broadcasts older than this are ignored, s (never below one period).
-    pub max_age: f64,
-}
-
-impl ConsensusGains {
-    /// Chapter 4's defaults: the fold (4, 1.4, 0.5), world offsets, compensation and prediction
-    /// on, 0.5 s of freshness.
-    pub const CHAPTER_4: Self = Self {
-        fold: Fold {
-            k_lateral: 4.0,
-            k_heading: 1.4,
-            max: 0.5,
-        },
-        offset_frame: OffsetFrame::World,
-        compensate_fading: true,
-        predict: true,
-        max_age: 0.5,
-    };
-
-    /// The warning for `compensate_fading = false` on a scenario with fading.
-    pub fn fading_warning(&self, scenario: &Scenario) -> Option<String> {
-        (!self.compensate_fading && !scenario.fading.is_empty()).then(|| {
-            "compensate_fading = false: faded positions are used as received, biased by δ*".into()
-        })
-    }
-
-    /// Reads the seven keys with `defaults`.
-    pub fn read(r: &mut Reader, defaults: &Self) -> Self {
-        let d = defaults;
-        Self {
-            fold: Fold {
-                k_lateral: r.number("k_lateral", d.fold.k_lateral, Range::positive()),
-                k_heading: r.number("k_heading", d.fold.k_heading, Range::positive()),
-                max: r.number("fold_max", d.fold.max, Range::positive()),
-            },
-            offset_frame: r.choice("offset_frame", d.offset_frame),
-            compensate_fading: r.flag("compensate_fading", d.compensate_fading),
-            predict: r.flag("predict", d.predict),
-            max_age: r.number("max_age", d.max_age, Range::non_negative()),
-        }
-    }
 }
 
 /// The Lipschitz term of chapter 4's reaching laws (Assumption 2), ζ(μ₁|e1| + μ₂|e2|) ⊙

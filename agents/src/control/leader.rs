@@ -7,7 +7,7 @@ use plant::bus::Broadcast;
 use plant::scenario::Path2;
 
 use super::{Input, Law, Output};
-use crate::reference::{PathState, evaluate};
+use plant::scenario::path::{PathState, evaluate};
 
 /// [`Law::name`] of the virtual leader.
 pub const NAME: &str = "leader";

@@ -44,11 +44,11 @@ use plant::VehicleParams;
 use plant::bus::{Broadcast, VehicleId};
 use plant::scenario::Control;
 
-use super::consensus::{self, Consensus, Fold};
-use super::gains::{ConsensusGains, GainKey, Range, Reader};
+use super::consensus::{self, Consensus, ConsensusGains, Fold};
+use super::gains::{GainKey, Range, Reader};
 use super::{Input, Law, Neighbour, Output};
 use crate::error::GainsError;
-use crate::reference::wrap_angle;
+use plant::scenario::path::wrap_angle;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "aftcc";

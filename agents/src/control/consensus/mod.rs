@@ -91,12 +91,70 @@ use plant::scenario::{Path2, Scenario};
 use serde::{Deserialize, Serialize};
 
 use super::channels::Channels;
-use super::gains::ConsensusGains;
+use super::gains::{Range, Reader};
 use super::{Input, Neighbour};
-use crate::reference::{evaluate, wrap_angle};
+use plant::scenario::path::{evaluate, wrap_angle};
 
 /// Step of the central differences that give a slot's w_S and ẇ_S from its closed-form ψ_S, s.
 pub const FD_STEP_S: f64 = 1e-3;
+
+/// The consensus settings the chapter 4–5 laws share (`ftcc_smc`, `ftcc_itsm`, `aftcc`): the
+/// fold, the frame of the offsets, fading compensation, prediction and freshness. Read once by
+/// [`ConsensusGains::read`] with each law's own defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConsensusGains {
+    /// The fold λ: `k_lateral` (rad of steering per m of lateral error), `k_heading` (rad per
+    /// rad) and `fold_max` (its bound, rad).
+    pub fold: Fold,
+    /// `offset_frame`: frame of the followers' offsets, `world` (the thesis' Δ_iL) or `leader`.
+    pub offset_frame: OffsetFrame,
+    /// `compensate_fading`: divide the faded fields by δ* (eq. 4.11 / 5.8). False only for the
+    /// sweep's strawman.
+    pub compensate_fading: bool,
+    /// `predict`: extrapolate each broadcast over its age.
+    pub predict: bool,
+    /// `max_age`: broadcasts older than this are ignored, s (never below one period).
+    pub max_age: f64,
+}
+
+impl ConsensusGains {
+    /// Chapter 4's defaults: the fold (4, 1.4, 0.5), world offsets, compensation and prediction
+    /// on, 0.5 s of freshness.
+    pub const CHAPTER_4: Self = Self {
+        fold: Fold {
+            k_lateral: 4.0,
+            k_heading: 1.4,
+            max: 0.5,
+        },
+        offset_frame: OffsetFrame::World,
+        compensate_fading: true,
+        predict: true,
+        max_age: 0.5,
+    };
+
+    /// The warning for `compensate_fading = false` on a scenario with fading.
+    pub fn fading_warning(&self, scenario: &Scenario) -> Option<String> {
+        (!self.compensate_fading && !scenario.fading.is_empty()).then(|| {
+            "compensate_fading = false: faded positions are used as received, biased by δ*".into()
+        })
+    }
+
+    /// Reads the seven keys with `defaults`.
+    pub fn read(r: &mut Reader, defaults: &Self) -> Self {
+        let d = defaults;
+        Self {
+            fold: Fold {
+                k_lateral: r.number("k_lateral", d.fold.k_lateral, Range::positive()),
+                k_heading: r.number("k_heading", d.fold.k_heading, Range::positive()),
+                max: r.number("fold_max", d.fold.max, Range::positive()),
+            },
+            offset_frame: r.choice("offset_frame", d.offset_frame),
+            compensate_fading: r.flag("compensate_fading", d.compensate_fading),
+            predict: r.flag("predict", d.predict),
+            max_age: r.number("max_age", d.max_age, Range::non_negative()),
+        }
+    }
+}
 
 /// Where a follower's `offset` lives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -214,7 +272,7 @@ pub fn slot_state(path: &Path2, offset: [f64; 2], frame: OffsetFrame, l: f64, t:
     let (pos, vel, acc) = slot_motion(path, offset, frame, t);
     let (before, now, after) = (psi_at(t - h), steering_of(&vel, &acc, l), psi_at(t + h));
     let v = vel.norm();
-    let (heading, heading_rate) = crate::reference::heading_of(&vel, &acc);
+    let (heading, heading_rate) = plant::scenario::path::heading_of(&vel, &acc);
     SlotState {
         pos,
         vel,

@@ -52,8 +52,8 @@ use super::{Input, Law, LawEvent, Neighbour, Output};
 use crate::assignment::{self, Assignment};
 use crate::error::GainsError;
 use crate::observer::hosm::{self, Estimate, Hosm};
-use crate::reference::evaluate;
 use diagnosis::{Algorithm31, Diagnosis};
+use plant::scenario::path::evaluate;
 
 mod diagnosis;
 mod gains;

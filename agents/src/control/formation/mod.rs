@@ -52,7 +52,7 @@ use super::consensus;
 use super::gains::{self, GainKey, Range, Reader};
 use super::{Input, Law, LawEvent, Neighbour, Output};
 use crate::error::GainsError;
-use crate::reference::{evaluate, heading_of, wrap_angle};
+use plant::scenario::path::{evaluate, heading_of, wrap_angle};
 
 /// `control.law` name of this law.
 pub const NAME: &str = "formation";
