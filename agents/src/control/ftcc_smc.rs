@@ -29,7 +29,7 @@ use plant::bus::VehicleId;
 use plant::scenario::Control;
 
 use super::consensus::{self, Consensus, ConsensusGains, sat};
-use super::gains::{GainKey, Lipschitz, Range, Reader};
+use super::gains::{self, GainKey, Lipschitz, Range, Reader};
 use super::{Input, Law, Output};
 use crate::error::GainsError;
 
@@ -130,17 +130,12 @@ impl Gains {
 
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let mut r = Reader::new(NAME, control);
-        let g = Self::read(&mut r);
-        r.finish()?;
-        Ok(g)
+        gains::parse(NAME, control, Self::read)
     }
 
     /// Every key `ftcc_smc` reads, with its default.
     pub fn keys() -> Vec<GainKey> {
-        let mut r = Reader::defaults(NAME);
-        Self::read(&mut r);
-        r.keys().to_vec()
+        gains::keys_of(NAME, Self::read)
     }
 
     /// Reads each key with its default and range.

@@ -427,6 +427,27 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// A law's gains from `control`, read by `read` (each key named once with its default and
+/// range), an unknown key refused before any value is judged: the body of every law's
+/// `Gains::from_control`.
+pub fn parse<G>(
+    law: &'static str,
+    control: &Control,
+    read: impl FnOnce(&mut Reader) -> G,
+) -> Result<G, GainsError> {
+    let mut r = Reader::new(law, control);
+    let g = read(&mut r);
+    r.finish()?;
+    Ok(g)
+}
+
+/// Every key `read` reads, with its default: the body of every law's `Gains::keys`.
+pub fn keys_of<G>(law: &'static str, read: impl FnOnce(&mut Reader) -> G) -> Vec<GainKey> {
+    let mut r = Reader::defaults(law);
+    read(&mut r);
+    r.keys().to_vec()
+}
+
 fn floats(x: [f64; 2]) -> Value {
     Value::Array(vec![Value::Float(x[0]), Value::Float(x[1])])
 }

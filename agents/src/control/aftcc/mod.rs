@@ -45,7 +45,7 @@ use plant::bus::{Broadcast, VehicleId};
 use plant::scenario::Control;
 
 use super::consensus::{self, Consensus, ConsensusGains, Fold};
-use super::gains::{GainKey, Range, Reader};
+use super::gains::{self, GainKey, Range, Reader};
 use super::{Input, Law, Neighbour, Output};
 use crate::error::GainsError;
 use plant::scenario::path::wrap_angle;
@@ -185,17 +185,12 @@ impl Gains {
 
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let mut r = Reader::new(NAME, control);
-        let g = Self::read(&mut r);
-        r.finish()?;
-        Ok(g)
+        gains::parse(NAME, control, Self::read)
     }
 
     /// Every key `aftcc` reads, with its default.
     pub fn keys() -> Vec<GainKey> {
-        let mut r = Reader::defaults(NAME);
-        Self::read(&mut r);
-        r.keys().to_vec()
+        gains::keys_of(NAME, Self::read)
     }
 
     /// Reads each key with its default and range.

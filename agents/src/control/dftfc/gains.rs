@@ -96,10 +96,7 @@ impl Gains {
     /// Parses `control.gains`: keys of [`formation::Gains`] configure Stage 1, the rest this law;
     /// an unknown key is refused naming both sets.
     pub fn from_control(control: &Control) -> Result<(Self, formation::Gains), GainsError> {
-        let mut r = Reader::new(NAME, control);
-        let g = Self::read(&mut r);
-        let stage1 = formation::Gains::read(&mut r);
-        r.finish()?;
+        let (g, stage1) = gains::parse(NAME, control, Self::read_with_stage1)?;
         g.check()?;
         stage1.check(NAME)?;
         Ok((g, stage1))
@@ -107,10 +104,12 @@ impl Gains {
 
     /// Every key `dftfc` reads, with its default: its own, then Stage 1's.
     pub fn keys() -> Vec<GainKey> {
-        let mut r = Reader::defaults(NAME);
-        Self::read(&mut r);
-        formation::Gains::read(&mut r);
-        r.keys().to_vec()
+        gains::keys_of(NAME, Self::read_with_stage1)
+    }
+
+    /// This law's keys, then Stage 1's.
+    fn read_with_stage1(r: &mut Reader) -> (Self, formation::Gains) {
+        (Self::read(r), formation::Gains::read(r))
     }
 
     /// Reads this law's own keys with their defaults and ranges.

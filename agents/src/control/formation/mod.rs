@@ -161,18 +161,14 @@ impl Default for Gains {
 impl Gains {
     /// Parses and range-checks `control.gains` (unknown keys refused, naming them).
     pub fn from_control(control: &Control) -> Result<Self, GainsError> {
-        let mut r = Reader::new(NAME, control);
-        let g = Self::read(&mut r);
-        r.finish()?;
+        let g = gains::parse(NAME, control, Self::read)?;
         g.check(NAME)?;
         Ok(g)
     }
 
     /// Every key `formation` reads, with its default.
     pub fn keys() -> Vec<GainKey> {
-        let mut r = Reader::defaults(NAME);
-        Self::read(&mut r);
-        r.keys().to_vec()
+        gains::keys_of(NAME, Self::read)
     }
 
     /// Reads each key with its default and range (`dftfc` reads them too, as its Stage 1).
