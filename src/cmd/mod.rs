@@ -8,6 +8,7 @@ mod bench;
 mod check;
 mod compare;
 pub mod layout;
+mod procs;
 mod recover;
 mod report;
 mod roles;
@@ -15,6 +16,7 @@ pub mod run;
 mod scenario_args;
 mod scenarios;
 mod soak;
+mod stress;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -53,6 +55,10 @@ enum Command {
     /// Run a large fleet for minutes, sampling every process's memory and the run's /dev/shm;
     /// fails if either grows or anything is left behind.
     Soak(soak::Args),
+    /// The kill campaign: many runs, each with one random signal (TERM, INT, KILL, a STOP) to one
+    /// random process; fails if any run hangs, loses ticks with exit 0, fails without saying why,
+    /// or leaves anything behind.
+    Stress(stress::Args),
     /// Chapter 4's fading sweep as markdown (docs/ftcc-sweep.md).
     #[command(hide = true, name = "sweep-ch4")]
     SweepCh4(sweep::Args),
@@ -123,6 +129,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Batch(a) => batch::execute(a),
         Command::Bench(a) => bench::execute(a),
         Command::Soak(a) => soak::execute(a),
+        Command::Stress(a) => stress::execute(a),
         Command::SweepCh4(a) => sweep::execute(a),
         Command::CompareCh5(a) => compare::execute(a),
         Command::Plant(a) => roles::plant(a),

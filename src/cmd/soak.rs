@@ -35,7 +35,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 
-use crate::cmd::EXIT_FAILED;
+use crate::cmd::{EXIT_FAILED, procs};
 use crate::launch;
 
 /// Arguments of `fleet soak`.
@@ -287,51 +287,6 @@ pub fn table(v: &Verdict) -> String {
     s
 }
 
-/// This process's children: (pid, command line).
-fn children() -> Vec<(u32, Vec<String>)> {
-    let me = std::process::id();
-    let Ok(rd) = std::fs::read_dir("/proc") else {
-        return Vec::new();
-    };
-    rd.flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|&pid| {
-            // Field 4 of /proc/PID/stat, after the parenthesized command (which may hold spaces).
-            std::fs::read_to_string(format!("/proc/{pid}/stat"))
-                .ok()
-                .and_then(|st| {
-                    let rest = &st[st.rfind(')')? + 2..];
-                    rest.split(' ').nth(1)?.parse::<u32>().ok()
-                })
-                == Some(me)
-        })
-        .filter_map(|pid| {
-            let raw = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
-            let args = raw
-                .split(|&b| b == 0)
-                .filter(|a| !a.is_empty())
-                .map(|a| String::from_utf8_lossy(a).into_owned())
-                .collect();
-            Some((pid, args))
-        })
-        .collect()
-}
-
-/// The value after `flag` in `args`.
-fn flag<'a>(args: &'a [String], flag: &str) -> Option<&'a str> {
-    let i = args.iter().position(|a| a == flag)?;
-    args.get(i + 1).map(String::as_str)
-}
-
-/// A process's label as the launcher names it: its role, `agent <vehicle>` for an agent.
-fn label(args: &[String]) -> Option<String> {
-    let role = args.get(1)?;
-    Some(match role.as_str() {
-        "agent" => format!("agent {}", flag(args, "--vehicle")?),
-        r => r.to_string(),
-    })
-}
-
 /// VmRSS and RssAnon of a live process; None once it has exited (a zombie has no memory).
 fn mem(pid: u32) -> Option<Mem> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
@@ -366,11 +321,11 @@ fn sample(t0: Instant, prefix: &mut Option<String>) -> Sample {
         t: t0.elapsed().as_secs_f64(),
         ..Default::default()
     };
-    for (pid, args) in children() {
+    for (pid, args) in procs::children_of(std::process::id()) {
         if prefix.is_none() {
-            *prefix = flag(&args, "--prefix").map(str::to_string);
+            *prefix = procs::flag(&args, "--prefix").map(str::to_string);
         }
-        if let (Some(l), Some(m)) = (label(&args), mem(pid)) {
+        if let (Some(l), Some(m)) = (procs::label(&args), mem(pid)) {
             s.procs.insert(l, m);
         }
     }
@@ -527,6 +482,7 @@ pub fn execute(a: Args) -> Result<i32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cmd::procs::{flag, label};
 
     /// A run of `n` samples, one a second, of three processes whose VmRSS is `f(t)`.
     fn run(n: usize, f: impl Fn(f64) -> u64, entries: u64) -> Vec<Sample> {
