@@ -258,6 +258,7 @@ fn one(
     }
     let status = wait_for(&mut child, Duration::from_secs_f64(a.timeout));
     if status.is_none() {
+        // A hang is the whole verdict: what is left after killing the run is not news.
         out.violations.push(format!(
             "hang: the launcher had not ended {} s after the signal",
             a.timeout
@@ -265,12 +266,17 @@ fn one(
         let _ = child.kill();
         let _ = child.wait();
         for &pid in &pids {
-            // SAFETY: kill(2) on a process of our own run; a recycled pid is not ours to kill,
-            // so only those still alive a moment after their launcher are.
             if procs::alive(pid) {
+                // SAFETY: kill(2) on a process of our own run that outlived its launcher.
                 unsafe { libc::kill(pid as i32, libc::SIGKILL) };
             }
         }
+        if let Some(p) = &prefix {
+            std::thread::sleep(Duration::from_millis(100));
+            plant::bus::remove_leftovers(p);
+            let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("{p}run")));
+        }
+        return Ok(out);
     }
     out.code = status.and_then(|s| s.code());
     // Nothing of the run may outlive its launcher by more than 5 s.
@@ -305,13 +311,16 @@ fn one(
         }
     }
     if !files.is_empty() {
+        let shown: Vec<String> = files
+            .iter()
+            .take(3)
+            .map(|f| f.display().to_string())
+            .collect();
         out.violations.push(format!(
-            "left behind 5 s after the launcher ended: {}",
-            files
-                .iter()
-                .map(|f| f.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+            "{} entries left behind 5 s after the launcher ended ({}{})",
+            files.len(),
+            shown.join(", "),
+            if files.len() > 3 { ", …" } else { "" }
         ));
         if let Some(p) = &prefix {
             plant::bus::remove_leftovers(p);
