@@ -42,7 +42,7 @@ fn parse_csv(text: &str) -> Vec<Vec<String>> {
 }
 
 /// The CSV at `path` as (header, rows as column → value).
-fn read_csv(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut rows = parse_csv(&text);
     let header = rows.remove(0);

@@ -24,6 +24,8 @@ mod house;
 mod gains;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
+// Campaigns cut into shards and merged back; the Slurm and Kubernetes examples checked.
+mod shard;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
 // re-assignment, leader-only tracking, clear failures, recovered logs, nothing left behind.
 mod crash;

@@ -7,8 +7,8 @@ use std::path::Path;
 
 use anyhow::Result;
 
-use super::plan::Job;
-use super::runner::{Cell, Row, Status};
+use super::plan::Run;
+use super::runner::{Cell, Row, Status, WALL_S};
 use super::summary::{columns, csv_line, write_atomic};
 use crate::overrides::{Setting, Spec};
 
@@ -33,18 +33,21 @@ pub(super) fn p95(sorted: &[f64]) -> f64 {
 
 pub(super) fn aggregate(
     combos: &[Vec<Setting>],
-    jobs: &[Job],
+    runs: &[Run],
     rows: &[Option<Row>],
 ) -> Vec<Aggregate> {
-    let cols = columns(rows.iter().flatten());
+    let cols: Vec<String> = columns(rows.iter().flatten())
+        .into_iter()
+        .filter(|c| c != WALL_S)
+        .collect();
     combos
         .iter()
         .enumerate()
         .map(|(ci, settings)| {
-            let mine: Vec<&Row> = jobs
+            let mine: Vec<&Row> = runs
                 .iter()
                 .zip(rows)
-                .filter(|(j, _)| j.combo == ci)
+                .filter(|(r, _)| r.combo == ci)
                 .filter_map(|(_, r)| r.as_ref())
                 .collect();
             let count = |s: Status| mine.iter().filter(|r| r.status == s).count();

@@ -18,7 +18,9 @@
 //!
 //! This module parses the arguments and runs the jobs on worker threads; `plan` builds the jobs,
 //! `runner` runs one to its row, `summary` writes `summary.csv` and `aggregate` the
-//! per-combination files and table.
+//! per-combination files and table; `manifest` writes what the directory holds of which
+//! campaign. `--shard K/N` runs one part of the campaign (`shard`), into `DIR/shard-K-of-N/`,
+//! and `fleet batch merge` puts the parts back together (`merge`).
 //!
 //! Exit status: 0 when every run completed (passed or failed its criteria: failing is an
 //! outcome, reported in the files); 1 when a run could not complete (a process died, no log);
@@ -31,14 +33,20 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 mod aggregate;
+mod manifest;
+mod merge;
 mod plan;
 mod runner;
+mod shard;
 mod summary;
 
 use aggregate::{aggregate, aggregate_table, write_aggregate};
+use manifest::{Campaign, Entry, Manifest};
 use plan::{Job, product};
 use runner::{Row, Status, run_one};
 use summary::write_summary;
+
+use crate::overrides::{Setting, Spec};
 
 use crate::cmd::scenario_args::ScenarioArgs;
 use crate::cmd::{ExitWith, InputError};
@@ -46,13 +54,16 @@ use crate::signals;
 
 /// Arguments of `fleet batch`.
 #[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Args {
+    #[command(subcommand)]
+    pub merge: Option<Sub>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Runs per combination: seeds `--first-seed` … `--first-seed` + N − 1 (the scenario's own
     /// seed is replaced).
-    #[arg(long)]
-    pub seeds: u64,
+    #[arg(long, required = true)]
+    pub seeds: Option<u64>,
     /// The first seed.
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,
@@ -60,17 +71,59 @@ pub struct Args {
     /// every run down.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    /// The campaign's directory: summary.csv, aggregate.csv, aggregate.json, logs/.
+    /// The campaign's directory: summary.csv, aggregate.csv, aggregate.json, manifest.json,
+    /// rows.json, logs/ (with --shard, under DIR/shard-K-of-N/).
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
+    /// Run only the K-th (from 0) of N disjoint parts of the campaign's runs, for a cluster's
+    /// job array; `auto` takes K and N from Slurm (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_COUNT)
+    /// or a Kubernetes Indexed Job (JOB_COMPLETION_INDEX, with N as `auto/N`). Merge the parts
+    /// with `fleet batch merge`.
+    #[arg(long, value_name = "K/N|auto|auto/N", value_parser = shard::parse)]
+    pub shard: Option<shard::ShardArg>,
+    /// Load and check everything, print the runs this invocation would make (with --shard:
+    /// this shard's) and their `fleet run` commands, and run none of them.
     #[arg(long)]
-    pub out: PathBuf,
+    pub dry_run: bool,
     /// Keep every run's MCAP log under DIR/logs (by default a log is deleted once its report is
     /// computed; the logs of runs that could not complete are always kept).
     #[arg(long)]
     pub keep_logs: bool,
 }
 
+/// `fleet batch merge`.
+#[derive(clap::Subcommand, Debug)]
+pub enum Sub {
+    /// Merge the shards of one campaign (`--shard`) into the files the unsharded campaign
+    /// would have written; refuses (exit 2) shards that are missing, doubled, incomplete or
+    /// of another campaign.
+    Merge(merge::Args),
+}
+
+/// Write a campaign directory's files: summary.csv, aggregate.csv/json, manifest.json and
+/// rows.json, from its entries in campaign order.
+fn write_files(
+    dir: &std::path::Path,
+    specs: &[Spec],
+    combos: &[Vec<Setting>],
+    manifest: &Manifest,
+    entries: &[Entry],
+) -> Result<()> {
+    let runs: Vec<_> = entries.iter().map(|e| e.run.clone()).collect();
+    let rows: Vec<_> = entries.iter().map(|e| Some(e.row.clone())).collect();
+    write_summary(&dir.join("summary.csv"), specs, combos, &runs, &rows)?;
+    write_aggregate(dir, specs, &aggregate(combos, &runs, &rows))?;
+    manifest::write(dir, manifest, entries)
+}
+
 pub fn execute(a: Args) -> Result<i32> {
-    if a.seeds == 0 {
+    if let Some(Sub::Merge(m)) = a.merge {
+        return merge::execute(m);
+    }
+    let (Some(seeds), Some(out)) = (a.seeds, a.out.clone()) else {
+        return Err(InputError("batch: --seeds and --out are required".into()).into());
+    };
+    if seeds == 0 {
         return Err(InputError("--seeds: at least one seed".into()).into());
     }
     if a.jobs == 0 {
@@ -78,7 +131,7 @@ pub fn execute(a: Args) -> Result<i32> {
     }
     let last_seed = a
         .first_seed
-        .checked_add(a.seeds - 1)
+        .checked_add(seeds - 1)
         .ok_or_else(|| InputError("--first-seed + --seeds overflows".into()))?;
     let specs = a.scenario.specs()?;
     if let Some(s) = specs.iter().find(|s| s.key == "seed") {
@@ -89,12 +142,56 @@ pub fn execute(a: Args) -> Result<i32> {
         .into());
     }
     let combos = product(&specs);
-    let logs = a.out.join("logs");
+    let shard = a
+        .shard
+        .map(|arg| shard::resolve(arg, |v| std::env::var(v).ok()).map_err(InputError))
+        .transpose()?;
+    let out = match &shard {
+        Some((s, from)) => {
+            eprintln!("fleet: shard {s} ({from})");
+            out.join(s.dir_name())
+        }
+        None => out,
+    };
+    let shard = shard.map(|(s, _)| s);
+    let logs = out.join("logs");
 
     // Everything is loaded before anything runs: a bad key or value is one error, at once.
     let (jobs, warnings) = plan::jobs(a.scenario.name(), a.first_seed..=last_seed, &combos, &logs)?;
+    let campaign = Campaign::new(
+        a.scenario.name(),
+        &crate::bundled::resolve(a.scenario.name())?.text,
+        &specs,
+        a.first_seed,
+        seeds,
+    );
+    let campaign_runs = jobs.len();
+    let jobs: Vec<Job> = jobs
+        .into_iter()
+        .filter(|j| shard.is_none_or(|s| s.holds(j.run.index)))
+        .collect();
+    if jobs.is_empty() {
+        return Err(InputError(format!(
+            "--shard {}: the campaign has only {campaign_runs} runs, none of them this shard's",
+            shard.map(|s| s.to_string()).unwrap_or_default()
+        ))
+        .into());
+    }
     for w in &warnings {
         eprintln!("fleet: warning: {w}");
+    }
+    if a.dry_run {
+        println!(
+            "{}: {} of the campaign's {campaign_runs} runs{}, into {}",
+            a.scenario.name(),
+            jobs.len(),
+            shard.map(|s| format!(" (shard {s})")).unwrap_or_default(),
+            out.display()
+        );
+        for j in &jobs {
+            println!("  run {}: {}", j.run.index, j.run.command);
+        }
+        return Ok(0);
     }
     let expect = &jobs[0].scenario.expect;
     if !expect.has_criteria() {
@@ -104,6 +201,16 @@ pub fn execute(a: Args) -> Result<i32> {
         );
     }
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+    // Until this run is done, the directory says it holds none of its runs: a re-run shard
+    // that is preempted again never leaves an earlier run's rows standing as if complete.
+    let mut manifest = Manifest {
+        campaign,
+        shard,
+        campaign_runs,
+        runs: jobs.iter().map(|j| j.run.index).collect(),
+        done: 0,
+    };
+    manifest::write(&out, &manifest, &[])?;
 
     signals::install();
     let total = jobs.len();
@@ -116,6 +223,7 @@ pub fn execute(a: Args) -> Result<i32> {
     );
     bar.set_message("0 pass");
     let mut rows: Vec<Option<Row>> = (0..total).map(|_| None).collect();
+    let runs: Vec<plan::Run> = jobs.iter().map(|j| j.run.clone()).collect();
     let next = AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel::<(usize, Row)>();
     let started = Instant::now();
@@ -146,7 +254,7 @@ pub fn execute(a: Args) -> Result<i32> {
             rows[i] = Some(row);
             bar.inc(1);
             bar.set_message(format!("{passes} pass"));
-            if let Err(e) = write_summary(&a.out.join("summary.csv"), &specs, &jobs, &rows) {
+            if let Err(e) = write_summary(&out.join("summary.csv"), &specs, &combos, &runs, &rows) {
                 write_error.get_or_insert(e);
             }
         }
@@ -155,9 +263,19 @@ pub fn execute(a: Args) -> Result<i32> {
     if let Some(e) = write_error {
         return Err(e);
     }
-    write_summary(&a.out.join("summary.csv"), &specs, &jobs, &rows)?;
-    let agg = aggregate(&combos, &jobs, &rows);
-    write_aggregate(&a.out, &specs, &agg)?;
+    let entries: Vec<Entry> = runs
+        .iter()
+        .zip(&rows)
+        .filter_map(|(run, row)| {
+            Some(Entry {
+                run: run.clone(),
+                row: row.clone()?,
+            })
+        })
+        .collect();
+    manifest.done = entries.len();
+    write_files(&out, &specs, &combos, &manifest, &entries)?;
+    let agg = aggregate(&combos, &runs, &rows);
 
     let done = rows.iter().filter(|r| r.is_some()).count();
     println!(
@@ -171,6 +289,12 @@ pub fn execute(a: Args) -> Result<i32> {
         started.elapsed().as_secs_f64(),
         a.jobs
     );
+    if let Some(s) = shard {
+        println!(
+            "shard {s}: {total} of the campaign's {campaign_runs} runs; merge the shards with \
+             `fleet batch merge`"
+        );
+    }
     print!("{}", aggregate_table(&specs, &agg));
     let failed: Vec<(&Job, &Row)> = jobs
         .iter()
@@ -183,7 +307,7 @@ pub fn execute(a: Args) -> Result<i32> {
         for (j, r) in failed.iter().take(10) {
             println!(
                 "  {}  # {}: {}",
-                j.command,
+                j.run.command,
                 r.status.name(),
                 r.reasons.join("; ")
             );
@@ -197,9 +321,9 @@ pub fn execute(a: Args) -> Result<i32> {
     }
     println!(
         "files: {}, {}, {}",
-        a.out.join("summary.csv").display(),
-        a.out.join("aggregate.csv").display(),
-        a.out.join("aggregate.json").display()
+        out.join("summary.csv").display(),
+        out.join("aggregate.csv").display(),
+        out.join("aggregate.json").display()
     );
     if let Some(sig) = signals::received() {
         return Err(ExitWith(

@@ -10,15 +10,26 @@ use plant::Scenario;
 use crate::launch;
 use crate::overrides::{Setting, Spec, shell_quote};
 
+/// Which run of the campaign a row is: what `summary.csv` and the aggregate need of a job,
+/// and all that a shard's `rows.json` keeps of it for `fleet batch merge`.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub(super) struct Run {
+    /// The run's place in the whole campaign's list (combinations × seeds, seeds varying
+    /// fastest): shards are cut from this list and merged back in its order.
+    pub(super) index: usize,
+    /// Which combination of `--set` values ([`product`]'s order).
+    pub(super) combo: usize,
+    pub(super) seed: u64,
+    /// The `fleet run` command that reproduces it, its log relative to the campaign's directory
+    /// (`logs/…`), so that it is the same command whichever machine or shard ran it.
+    pub(super) command: String,
+}
+
 /// One run of the campaign, fully resolved.
 pub(super) struct Job {
-    pub(super) combo: usize,
-    /// The combination's `--set` values, one per key.
-    pub(super) settings: Vec<Setting>,
-    pub(super) seed: u64,
+    pub(super) run: Run,
     pub(super) scenario: Scenario,
     pub(super) log: PathBuf,
-    pub(super) command: String,
 }
 
 /// Every combination of the specs' values, the first key varying slowest.
@@ -67,7 +78,7 @@ pub(super) fn jobs(
             } else {
                 format!("seed{seed}.mcap")
             };
-            let log = logs.join(name);
+            let log = logs.join(&name);
             let mut cmd = vec![
                 "fleet".to_string(),
                 "run".into(),
@@ -80,15 +91,17 @@ pub(super) fn jobs(
                 cmd.push(s.arg());
             }
             cmd.push("--out".into());
-            cmd.push(log.to_string_lossy().to_string());
+            cmd.push(format!("logs/{name}"));
             let command = cmd.iter().map(|c| shell_quote(c)).collect::<Vec<_>>();
             jobs.push(Job {
-                combo: ci,
-                settings: combo.clone(),
-                seed,
+                run: Run {
+                    index: jobs.len(),
+                    combo: ci,
+                    seed,
+                    command: command.join(" "),
+                },
                 scenario,
                 log,
-                command: command.join(" "),
             });
         }
     }

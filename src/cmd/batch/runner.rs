@@ -9,7 +9,13 @@ use recorder::report::{Report, VehicleRole};
 use super::plan::Job;
 use crate::launch;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The wall time of a run, s: a column of `summary.csv` but not a result (it depends on the
+/// machine and what else ran), so the aggregate leaves it out and a merged campaign's
+/// aggregate is the unsharded one's exactly.
+pub(super) const WALL_S: &str = "wall_s";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub(super) enum Status {
     Pass,
     Fail,
@@ -27,7 +33,7 @@ impl Status {
 }
 
 /// A value of a CSV cell; only numbers are aggregated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(super) enum Cell {
     Num(f64),
     Text(String),
@@ -42,6 +48,7 @@ impl Cell {
     }
 }
 
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(super) struct Row {
     pub(super) status: Status,
     pub(super) reasons: Vec<String>,
@@ -86,7 +93,7 @@ pub(super) fn run_one(job: &Job, keep_logs: bool) -> Option<Row> {
     let reasons = recorder::report::check(&report, &job.scenario.expect);
     let mut cells = drawn;
     cells.extend(report_cells(&report));
-    cells.push(("wall_s".into(), Cell::Num(wall)));
+    cells.push((WALL_S.into(), Cell::Num(wall)));
     Some(Row {
         status: if reasons.is_empty() {
             Status::Pass

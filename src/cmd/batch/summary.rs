@@ -5,9 +5,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 
-use super::plan::Job;
+use super::plan::Run;
 use super::runner::{Cell, Row};
-use crate::overrides::Spec;
+use crate::overrides::{Setting, Spec};
 
 /// One CSV field, RFC 4180: quoted when it holds a comma, a quote, a line break or edge
 /// spaces, with quotes doubled.
@@ -52,7 +52,8 @@ pub(super) fn columns<'a>(rows: impl Iterator<Item = &'a Row>) -> Vec<String> {
 pub(super) fn write_summary(
     path: &Path,
     specs: &[Spec],
-    jobs: &[Job],
+    combos: &[Vec<Setting>],
+    runs: &[Run],
     rows: &[Option<Row>],
 ) -> Result<()> {
     let cols = columns(rows.iter().flatten());
@@ -62,10 +63,10 @@ pub(super) fn write_summary(
     header.extend(cols.iter().cloned());
     header.extend(["casualties".into(), "command".into()]);
     let mut text = csv_line(&header);
-    for (job, row) in jobs.iter().zip(rows) {
+    for (run, row) in runs.iter().zip(rows) {
         let Some(row) = row else { continue };
-        let mut f = vec![job.seed.to_string()];
-        f.extend(job.settings.iter().map(|s| s.text.clone()));
+        let mut f = vec![run.seed.to_string()];
+        f.extend(combos[run.combo].iter().map(|s| s.text.clone()));
         f.push(row.status.name().into());
         f.push(row.reasons.join("; "));
         let cells: BTreeMap<&str, &Cell> = row.cells.iter().map(|(k, c)| (k.as_str(), c)).collect();
@@ -74,7 +75,7 @@ pub(super) fn write_summary(
                 .map(|c| cells.get(c.as_str()).map(|c| c.text()).unwrap_or_default()),
         );
         f.push(row.casualties.join("; "));
-        f.push(job.command.clone());
+        f.push(run.command.clone());
         text.push_str(&csv_line(&f));
     }
     write_atomic(path, &text)
