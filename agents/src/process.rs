@@ -54,21 +54,21 @@ pub enum AgentError {
         /// What is wrong.
         source: GainsError,
     },
-    /// The plant went away before the last tick.
-    #[error("agent {0}: the plant is gone (no tick for {1:?})")]
+    /// The plant sent no first tick.
+    #[error("agent {0}: the plant never started (no tick for {1:?})")]
     PlantGone(String, Duration),
     /// The plant's process died (the bus's liveness says so) before the last tick.
     #[error("agent {0}: the plant died (its process is gone) after tick {1}")]
     PlantDied(String, u64),
 }
 
-/// How long the links of the previous tick may be late before the agent asks whether the
-/// channel is still alive (and again every so long while they stay late).
 /// No tick for this long: time to ask whether the plant is still there.
 const TICK_SILENCE: Duration = Duration::from_millis(100);
+/// How long the links of the previous tick may be late before the agent asks whether the
+/// channel is still alive (and again every so long while they stay late).
 const CHANNEL_CHECK: Duration = Duration::from_millis(20);
 
-/// How long an agent waits for a tick before it decides the plant is gone.
+/// How long an agent waits for the first tick before it decides the plant never started.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(90);
 
 /// Run the controller of vehicle `me` in scenario `s` on the bus `prefix`.
@@ -121,7 +121,9 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             if got.is_some() {
                 break;
             }
-            if last_tick.elapsed() > PLANT_TIMEOUT {
+            // Once the run has started, only the plant's death ends the wait, never its silence:
+            // a paused plant resumes.
+            if k == 0 && last_tick.elapsed() > PLANT_TIMEOUT {
                 return Err(AgentError::PlantGone(name.clone(), PLANT_TIMEOUT));
             }
             let ready = wait_ready(&tick_listener, Duration::from_millis(100), || {

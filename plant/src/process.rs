@@ -187,8 +187,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let mut window_rates = Vec::with_capacity((ticks / TIMING_WINDOW) as usize);
     let mut window0 = wall0;
     let mut got = vec![false; slots];
-    // Agents that missed a deadline and have not answered since; those whose process died.
+    // Agents that missed a deadline and have sent nothing since (not waited for); those that
+    // missed one and have not answered a tick in time since (their return is logged); those whose
+    // process died.
     let mut silent = vec![false; slots];
+    let mut absent = vec![false; slots];
     // Senders whose output of this tick the channel heard.
     let mut heard = vec![false; slots];
     let mut dead = vec![false; slots];
@@ -204,6 +207,8 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let crash = CrashSchedule::new(s, CrashProcess::Plant, None);
     // The channel's process is gone: ticks close on the agents' outputs alone.
     let mut channel_dead = false;
+    // The channel missed a deadline and has not delivered a tick in time since.
+    let mut channel_late = false;
     for k in 0..ticks {
         if k > 0 && k.is_multiple_of(TIMING_WINDOW) {
             let now = Instant::now();
@@ -236,7 +241,13 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 message: format!("{e:?}"),
             })? {
                 let o: &AgentOutput = sample.payload();
-                // Outputs of an older tick come from a controller that missed its deadline.
+                // Outputs of an older tick come from a controller that missed its deadline. Any
+                // output proves it there again (a paused process resumed, a slow one caught up):
+                // it is waited for again from this tick on; its car drove motors-off only for
+                // the ticks it missed.
+                if o.tick < k && (o.vehicle as usize) < slots {
+                    silent[o.vehicle as usize] = false;
+                }
                 if o.tick == k && (o.vehicle as usize) < slots {
                     got[o.vehicle as usize] = true;
                     if sim.simulated(o.vehicle) {
@@ -282,10 +293,14 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             // or once it has given up on a silent one. IMPORTANT: an output the channel heard may
             // still be on its way here — a publisher blocked by the recorder's back-pressure
             // delivers to one subscriber after another — so wait for every sender it heard.
-            // A car already known silent (missed an earlier deadline, or dead) is not waited for.
+            // A car already known silent (missed an earlier deadline, or dead) is not waited for,
+            // unless the channel heard it this tick: then it is back, and its output on its way.
             // Without a channel nobody says whom it heard: every live agent is waited for.
             let settled = (0..slots).all(|i| {
-                got[i] || silent[i] || dead[i] || (!channel_dead && sends[i] && !heard[i])
+                got[i]
+                    || dead[i]
+                    || (silent[i] && !heard[i])
+                    || (!channel_dead && sends[i] && !heard[i])
             });
             if (links_done || channel_dead) && settled {
                 break;
@@ -340,8 +355,9 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         for (id, ok) in got.iter().enumerate() {
             let id = id as u32;
             if *ok {
-                if silent[id as usize] && !dead[id as usize] {
-                    silent[id as usize] = false;
+                silent[id as usize] = false;
+                if absent[id as usize] && !dead[id as usize] {
+                    absent[id as usize] = false;
                     emit(
                         Event::new(
                             k,
@@ -369,6 +385,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 continue;
             }
             silent[id as usize] = true;
+            absent[id as usize] = true;
             if dead[id as usize] || !bus.node_alive(&agent_node(id)) {
                 dead[id as usize] = true;
                 if sim.simulated(id) {
@@ -395,17 +412,44 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                     &mut seq,
                 )?;
             } else {
+                let what = if sim.simulated(id) {
+                    "motors off until it answers again"
+                } else {
+                    "it runs no car; its neighbours keep its last broadcast"
+                };
                 emit(
-                    Event::new(k, t, Role::Plant, EventKind::DeadlineMissed, Level::Warning, &format!(
-                        "agent {} missed the deadline of tick {k}: motors off until it answers again",
-                        vehicle_name(id)
-                    ))
+                    Event::new(
+                        k,
+                        t,
+                        Role::Plant,
+                        EventKind::DeadlineMissed,
+                        Level::Warning,
+                        &format!(
+                            "agent {} missed the deadline of tick {k}: {what}",
+                            vehicle_name(id)
+                        ),
+                    )
                     .vehicle(id),
                     &mut seq,
                 )?;
             }
         }
+        if links_done && channel_late {
+            channel_late = false;
+            emit(
+                Event::new(
+                    k,
+                    t,
+                    Role::Plant,
+                    EventKind::Warning,
+                    Level::Info,
+                    &format!("the channel answers again from tick {k}"),
+                ),
+                &mut seq,
+            )?;
+        }
         if !links_done && !channel_dead {
+            channel_late = true;
             emit(
                 Event::new(
                     k,

@@ -114,6 +114,7 @@ impl Bus {
 
     /// Create this process's node for the run `prefix` with `n_agents` agents.
     pub fn open(prefix: &str, node_name: &str, n_agents: usize) -> Result<Self, BusError> {
+        stop_signals_by_default();
         let config = Self::config(prefix)?;
         let name = NodeName::new(node_name).map_err(ice("node name", node_name))?;
         let node = NodeBuilder::new()
@@ -252,27 +253,30 @@ impl Bus {
         dead
     }
 
-    /// Whether a process whose node is called `name` is alive on this run's bus. A node that
-    /// died (SIGKILL, a crash) or whose stale resources someone already removed is not; one whose
-    /// state cannot be read (permissions) counts as alive, so that doubt never kills a car.
+    /// Whether a process whose node is called `name` is alive on this run's bus. A node is dead
+    /// only when iceoryx2 says so: its process no longer holds the node's lock (it died: SIGKILL,
+    /// a crash), or someone already removed its stale resources. A stopped or slow process still
+    /// holds its lock, so it is alive however long it has been silent. Doubt counts as alive, so
+    /// that it never kills a car: a node whose state or details cannot be read (permissions, an
+    /// internal error), or a list that failed part-way.
     ///
     /// This is the bus's liveness: every process that must know whether another one is there
     /// asks here, only when that other one has gone quiet (a node list costs a directory scan).
     pub fn node_alive(&self, name: &str) -> bool {
         use iceoryx2::node::{NodeState, NodeView};
         let mut alive = false;
-        let _ = Node::<Ipc>::list(self.node.config(), |state| {
-            let named = |d: &Option<iceoryx2::node::NodeDetails>| {
-                d.as_ref().is_some_and(|d| d.name().as_str() == name)
-            };
+        let listed = Node::<Ipc>::list(self.node.config(), |state| {
             alive |= match &state {
-                NodeState::Alive(view) => named(view.details()),
-                NodeState::Inaccessible(_) => true,
-                NodeState::Dead(_) | NodeState::Undefined(_) => false,
+                NodeState::Alive(view) => view
+                    .details()
+                    .as_ref()
+                    .is_none_or(|d| d.name().as_str() == name),
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => true,
+                NodeState::Dead(_) => false,
             };
             CallbackProgression::Continue
         });
-        alive
+        alive || listed.is_err()
     }
 
     /// Remove what the dead node `name` left on the bus: its ports leave every service, so that
@@ -309,9 +313,18 @@ impl Bus {
 
     /// Ok unless SIGINT/SIGTERM arrived (checks without sleeping).
     pub fn alive(&self) -> Result<(), BusError> {
-        self.node
-            .wait(Duration::ZERO)
-            .map_err(|_| BusError::Terminated)
+        self.sleep(Duration::ZERO)
+    }
+
+    /// Sleep `d`; an error only when SIGINT/SIGTERM arrived. A sleep cut short by another
+    /// signal (a stop and continue) is no termination.
+    fn sleep(&self, d: Duration) -> Result<(), BusError> {
+        use iceoryx2::node::NodeWaitFailure;
+        match self.node.wait(d) {
+            Err(NodeWaitFailure::Interrupt) if !termination_requested() => Ok(()),
+            Err(_) => Err(BusError::Terminated),
+            Ok(()) => Ok(()),
+        }
     }
 
     /// Poll `ready` every millisecond (sleeping, not spinning) until it holds or `timeout` passes.
@@ -329,10 +342,26 @@ impl Bus {
             if start.elapsed() > timeout {
                 return Err(BusError::Timeout(timeout, what.into()));
             }
-            self.node
-                .wait(Duration::from_millis(1))
-                .map_err(|_| BusError::Terminated)?;
+            self.sleep(Duration::from_millis(1))?;
         }
+    }
+}
+
+/// Give SIGCONT and SIGTSTP back their default actions, so that a process can be paused and
+/// resumed (`kill -STOP`/`-CONT`, Ctrl-Z and `fg`) like any other.
+///
+/// IMPORTANT: iceoryx2's signal handler, installed on the first termination check, catches every
+/// non-fatal signal, SIGCONT and SIGTSTP included, without `SA_RESTART`. Every resume then ran a
+/// handler, and a handler makes each blocking call fail with EINTR: the back-pressure wait inside
+/// a send (`send: InternalError`), a sleep, a listener's wait (read as SIGTERM). A paused
+/// process died of being resumed, and was then rightly found dead. Ctrl-Z was caught, too.
+/// The handler is installed here first, so that it cannot take them back later.
+fn stop_signals_by_default() {
+    let _ = termination_requested();
+    // SAFETY: signal(2) with SIG_DFL installs no code; nothing else in the fleet handles these.
+    unsafe {
+        libc::signal(libc::SIGCONT, libc::SIG_DFL);
+        libc::signal(libc::SIGTSTP, libc::SIG_DFL);
     }
 }
 
@@ -472,15 +501,31 @@ pub fn wait_ready(
     if ready() {
         return Ok(true);
     }
-    listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
-        iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
-        e => BusError::Iceoryx {
-            what: "wait",
-            service: "listener".into(),
-            message: format!("{e:?}"),
-        },
-    })?;
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) => {}
+        // IMPORTANT: on Linux a wait blocked on a socket with a timeout returns EINTR when its
+        // process is stopped and continued (SIGSTOP/SIGCONT, signal(7)), though no handler ran;
+        // that is a paused process resuming, not a termination.
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+            if termination_requested() {
+                return Err(BusError::Terminated);
+            }
+        }
+        Err(e) => {
+            return Err(BusError::Iceoryx {
+                what: "wait",
+                service: "listener".into(),
+                message: format!("{e:?}"),
+            });
+        }
+    }
     Ok(ready())
+}
+
+/// Whether SIGINT or SIGTERM reached this process (iceoryx2's handler keeps the last one).
+/// Asked only after an interrupted wait, since asking forgets the signal: the caller must end.
+fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
 }
 
 #[cfg(test)]
