@@ -83,6 +83,15 @@ pub fn new_prefix() -> String {
     )
 }
 
+/// The run's directory (the resolved scenario, each process's stderr), named by its prefix so
+/// that a run whose launcher died can find and remove it ([`crate::orphans`]).
+pub fn run_dir(prefix: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("{prefix}run"))
+}
+
+/// The environment variable that gives each process of a run its launcher's pid.
+pub const LAUNCHER_ENV: &str = "FLEET_LAUNCHER_PID";
+
 /// How a run ended.
 #[derive(Debug)]
 pub struct Finished {
@@ -173,7 +182,7 @@ pub struct LaunchOptions {
 pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
     signals::install();
     let prefix = new_prefix();
-    let run_dir = std::env::temp_dir().join(format!("{prefix}run"));
+    let run_dir = run_dir(&prefix);
     fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
@@ -212,7 +221,26 @@ impl Spawner<'_> {
             .join(format!("{}.stderr", label.replace(' ', "-")));
         let err_file = fs::File::create(&stderr)?;
         let mut cmd = Command::new(&self.exe);
+        let launcher = std::process::id();
+        // The run ends with its launcher, even with a `kill -9` of it: each process gets SIGTERM,
+        // which every role takes as a termination, and the last one out cleans up
+        // ([`crate::orphans`]).
+        // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, _exit).
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The launcher died before the prctl: nobody would ever tell this process.
+                if libc::getppid() as u32 != launcher {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
         cmd.envs(self.env.iter().map(|(k, v)| (k, v)))
+            .env(LAUNCHER_ENV, launcher.to_string())
             .arg(role)
             .args(extra)
             .arg("--prefix")

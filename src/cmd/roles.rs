@@ -1,12 +1,15 @@
 //! The process roles of a run (`fleet plant`, `fleet channel`, `fleet recorder`, `fleet agent`).
 //! Each reads the resolved scenario the launcher wrote and calls its crate's `run`; the
 //! recorder's also gets the run's laws from the agents' catalogue ([`crate::laws::of`]), which
-//! it cannot ask the agents for itself.
+//! it cannot ask the agents for itself. Each holds a [`LastOut`] for its whole life: a run whose
+//! launcher died is cleaned up by its last process out.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use plant::Scenario;
+
+use crate::orphans::LastOut;
 
 /// Flags every role takes.
 #[derive(clap::Args, Debug)]
@@ -58,6 +61,7 @@ fn read(path: &Path) -> Result<Scenario> {
 }
 
 pub fn plant(a: PlantArgs) -> Result<i32> {
+    let _last = LastOut::new(&a.common.prefix);
     let s = read(&a.common.scenario)?;
     let outcome = plant::process::run(
         &a.common.prefix,
@@ -74,18 +78,21 @@ pub fn plant(a: PlantArgs) -> Result<i32> {
 }
 
 pub fn channel(a: CommonArgs) -> Result<i32> {
+    let _last = LastOut::new(&a.prefix);
     let s = read(&a.scenario)?;
     channel::run(&a.prefix, &s)?;
     Ok(0)
 }
 
 pub fn recorder(a: RecorderArgs) -> Result<i32> {
+    let _last = LastOut::new(&a.common.prefix);
     let s = read(&a.common.scenario)?;
     recorder::run(&a.common.prefix, &s, &crate::laws::of(&s), &a.out)?;
     Ok(0)
 }
 
 pub fn agent(a: AgentArgs) -> Result<i32> {
+    let _last = LastOut::new(&a.common.prefix);
     let s = read(&a.common.scenario)?;
     let id = plant::bus::parse_vehicle(&a.vehicle)
         .filter(|&id| id == plant::bus::LEADER || s.follower(id).is_some())

@@ -47,12 +47,12 @@ pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{
-    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, SPIN_ENV, publisher, send_slice, spin_budget,
-    wait_ready,
+    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, SPIN_ENV, handle_signals, publisher, send_slice,
+    spin_budget, wait_ready,
 };
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
-pub use shm::{leftovers, remove_leftovers};
+pub use shm::{leftovers, live_nodes, remove_leftovers};
 
 /// A vehicle's number: 0 is the leader L, 1…N the followers, as in the thesis.
 pub type VehicleId = u32;

@@ -114,7 +114,7 @@ impl Bus {
 
     /// Create this process's node for the run `prefix` with `n_agents` agents.
     pub fn open(prefix: &str, node_name: &str, n_agents: usize) -> Result<Self, BusError> {
-        stop_signals_by_default();
+        handle_signals();
         let config = Self::config(prefix)?;
         let name = NodeName::new(node_name).map_err(ice("node name", node_name))?;
         let node = NodeBuilder::new()
@@ -347,22 +347,29 @@ impl Bus {
     }
 }
 
-/// Give SIGCONT and SIGTSTP back their default actions, so that a process can be paused and
-/// resumed (`kill -STOP`/`-CONT`, Ctrl-Z and `fg`) like any other.
+/// Install the signal handling of a run's process (once; [`Bus::open`] does it too): SIGINT and
+/// SIGTERM are remembered for the loops to end on ([`Bus::alive`]); SIGCONT and SIGTSTP keep
+/// their default actions, so that a process can be paused and resumed (`kill -STOP`/`-CONT`,
+/// Ctrl-Z and `fg`) like any other. A role calls it first thing, so that a SIGTERM sent before
+/// its bus exists (its launcher died) is remembered rather than fatal.
 ///
 /// IMPORTANT: iceoryx2's signal handler, installed on the first termination check, catches every
 /// non-fatal signal, SIGCONT and SIGTSTP included, without `SA_RESTART`. Every resume then ran a
 /// handler, and a handler makes each blocking call fail with EINTR: the back-pressure wait inside
 /// a send (`send: InternalError`), a sleep, a listener's wait (read as SIGTERM). A paused
 /// process died of being resumed, and was then rightly found dead. Ctrl-Z was caught, too.
-/// The handler is installed here first, so that it cannot take them back later.
-fn stop_signals_by_default() {
-    let _ = termination_requested();
-    // SAFETY: signal(2) with SIG_DFL installs no code; nothing else in the fleet handles these.
-    unsafe {
-        libc::signal(libc::SIGCONT, libc::SIG_DFL);
-        libc::signal(libc::SIGTSTP, libc::SIG_DFL);
-    }
+/// The handler is installed here first, so that it cannot take them back later; once only,
+/// since installing it asks for (and forgets) a termination already requested.
+pub fn handle_signals() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = termination_requested();
+        // SAFETY: signal(2) with SIG_DFL installs no code; nothing else in the fleet handles these.
+        unsafe {
+            libc::signal(libc::SIGCONT, libc::SIG_DFL);
+            libc::signal(libc::SIGTSTP, libc::SIG_DFL);
+        }
+    });
 }
 
 /// A publisher of a fixed-size message whose sends block rather than drop (see [`Bus::ports`]).

@@ -41,6 +41,25 @@ pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     out
 }
 
+/// How many nodes of the run `prefix` are alive (their process holds them), asked without
+/// joining the run; a list that cannot be read counts as one, so that doubt never removes a run
+/// under a live process.
+pub fn live_nodes(prefix: &str) -> usize {
+    use iceoryx2::node::{Node, NodeState};
+    use iceoryx2::prelude::CallbackProgression;
+    let Ok(config) = Bus::config(prefix) else {
+        return 1;
+    };
+    let mut alive = 0;
+    let listed = Node::<super::Ipc>::list(&config, |state| {
+        if !matches!(state, NodeState::Dead(_)) {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    });
+    if listed.is_err() { alive.max(1) } else { alive }
+}
+
 /// Remove every [`leftovers`] of `prefix`; returns how many entries went.
 pub fn remove_leftovers(prefix: &str) -> usize {
     leftovers(prefix)
