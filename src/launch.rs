@@ -64,7 +64,26 @@ pub fn load(arg: &str, o: &Overrides) -> Result<(Scenario, Vec<String>)> {
     s.validate(&src.path)?;
     let warnings = agents::control::validate(&s)
         .map_err(|e| InputError(format!("{}: {e}", src.path.display())))?;
+    readable_by_the_roles(&s, &src.path)?;
     Ok((s, warnings))
+}
+
+/// The processes read the scenario back from the JSON the launcher writes, where a non-finite
+/// number becomes `null` and fails them all with a serde message about `scenario.json`. The
+/// checks above refuse every such number by name; should one slip through, it is refused here,
+/// before any process starts, naming the key as the JSON has it.
+fn readable_by_the_roles(s: &Scenario, path: &Path) -> Result<()> {
+    let json = serde_json::to_string_pretty(s)?;
+    if let Err(e) = serde_json::from_str::<Scenario>(&json) {
+        let line = json.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+        return Err(InputError(format!(
+            "{}: `{}`: not a finite number ({e})",
+            path.display(),
+            line.trim().trim_end_matches(',')
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 /// A unique iceoryx2 prefix for a run: parallel runs never see each other.

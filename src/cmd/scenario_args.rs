@@ -60,7 +60,9 @@ pub struct OneRunArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Override the scenario's duration, s.
-    #[arg(long)]
+    // A negative duration is a value for validation to refuse by name (`duration_s`), not an
+    // unknown flag `-5`.
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
 }
 

@@ -12,6 +12,8 @@ use super::path::Path2;
 use super::schema::Scenario;
 use crate::bus::{LEADER, MAX_FOLLOWERS, VehicleId};
 
+mod magnitudes;
+
 impl Scenario {
     /// Check everything serde cannot: ranges, ids, the graph's spanning tree.
     pub fn validate(&self, path: &Path) -> Result<(), ScenarioError> {
@@ -27,9 +29,24 @@ impl Scenario {
         c.formation()?;
         c.record()?;
         c.finite()?;
+        c.magnitudes()?;
         c.expect()?;
         c.draws()?;
         Ok(())
+    }
+}
+
+/// Longest control period, s: a car controlled more slowly than once a second is not controlled.
+const MAX_PERIOD_S: f64 = 1.0;
+/// Longest deadline, ms (an hour): beyond it a controller is hung, not late.
+const MAX_DEADLINE_MS: f64 = 3.6e6;
+/// A number as a message shows it: huge and tiny ones in scientific notation, not 300 digits.
+fn num(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 
@@ -65,14 +82,57 @@ impl<'a> Check<'a> {
         self.s.follower(id).is_some()
     }
 
-    /// `duration_s` and `[timing]`: positive, a whole number of plant steps per tick, at most
-    /// 10⁸ ticks.
+    /// `v` within ±`max` (`unit`, with its leading space if it takes one, names it).
+    pub(super) fn within(
+        &self,
+        key: &str,
+        v: f64,
+        max: f64,
+        unit: &str,
+    ) -> Result<(), ScenarioError> {
+        if v.abs() <= max {
+            Ok(())
+        } else {
+            Err(self.bad(
+                key,
+                format!("must lie within ±{}{unit}, got {}", num(max), num(v)),
+            ))
+        }
+    }
+
+    /// `v` at most `max` (`unit` as for [`Self::within`]).
+    fn at_most(&self, key: &str, v: f64, max: f64, unit: &str) -> Result<(), ScenarioError> {
+        if v <= max {
+            Ok(())
+        } else {
+            Err(self.bad(
+                key,
+                format!("must be at most {}{unit}, got {}", num(max), num(v)),
+            ))
+        }
+    }
+
+    /// `duration_s` and `[timing]`: positive, a control period of at most [`MAX_PERIOD_S`] and
+    /// a whole number of plant steps, a deadline of at most [`MAX_DEADLINE_MS`], at least one
+    /// and at most 10⁸ ticks.
     fn timing(&self) -> Result<(), ScenarioError> {
         let s = self.s;
         self.positive("duration_s", s.duration_s)?;
         self.positive("timing.plant_step_s", s.timing.plant_step_s)?;
         self.positive("timing.control_period_s", s.timing.control_period_s)?;
+        self.at_most(
+            "timing.control_period_s",
+            s.timing.control_period_s,
+            MAX_PERIOD_S,
+            " s",
+        )?;
         self.positive("timing.deadline_ms", s.timing.deadline_ms)?;
+        self.at_most(
+            "timing.deadline_ms",
+            s.timing.deadline_ms,
+            MAX_DEADLINE_MS,
+            " ms",
+        )?;
         let ratio = s.timing.control_period_s / s.timing.plant_step_s;
         if ratio < 0.999 || (ratio - ratio.round()).abs() > 1e-6 {
             return Err(self.bad(
@@ -80,6 +140,17 @@ impl<'a> Check<'a> {
                 format!(
                     "must be a whole multiple of timing.plant_step_s ({} s), got {} s",
                     s.timing.plant_step_s, s.timing.control_period_s
+                ),
+            ));
+        }
+        // A run of no tick would leave the plant waiting for a first tick nobody sends.
+        if s.ticks() == 0 {
+            return Err(self.bad(
+                "duration_s",
+                format!(
+                    "{} s is less than half a control period (timing.control_period_s = {} s): the run would have no tick",
+                    num(s.duration_s),
+                    num(s.timing.control_period_s)
                 ),
             ));
         }
