@@ -205,3 +205,125 @@ fn scenarios_lists_the_bundled_ones() {
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(s.contains("ch3-formation"), "{s}");
 }
+
+/// `fleet ARGS` in `dir`, which must end within 10 s with exit status 2 and a message naming
+/// each of `mentions`, never clap's or serde's words for it.
+fn refused_at_once(dir: &std::path::Path, args: &[&str], mentions: &[&str]) {
+    use std::time::{Duration, Instant};
+    let mut child = std::process::Command::new(crate::util::bin())
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("fleet {} still running after 10 s", args.join(" "));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{}", describe(args, &out));
+    for m in mentions {
+        assert!(
+            err.contains(m),
+            "should mention {m:?}: {}",
+            describe(args, &out)
+        );
+    }
+    for not in ["unexpected argument", "invalid type", "panicked"] {
+        assert!(!err.contains(not), "{}", describe(args, &out));
+    }
+}
+
+/// A run of no tick (shorter than half a period, or a period that dwarfs the run) used to leave
+/// the plant waiting forever for its first tick; a negative `--duration` was an unknown flag.
+#[test]
+fn a_run_of_no_tick_is_refused_at_once_naming_the_key() {
+    let dir = TempDir::new("no-tick");
+    for cmd in ["check", "run"] {
+        refused_at_once(
+            &dir.0,
+            &[cmd, "ch3-formation", "--duration", "0.0004"],
+            &["duration_s", "no tick"],
+        );
+        refused_at_once(
+            &dir.0,
+            &[
+                cmd,
+                "ch3-formation",
+                "--set",
+                "timing.control_period_s=1e308",
+            ],
+            &["timing.control_period_s", "at most 1 s", "1e308"],
+        );
+        refused_at_once(
+            &dir.0,
+            &[cmd, "ch3-formation", "--duration", "-5"],
+            &["duration_s", "positive", "-5"],
+        );
+        refused_at_once(
+            &dir.0,
+            &[cmd, "ch3-formation", "--set", "timing.deadline_ms=1e308"],
+            &["timing.deadline_ms", "at most"],
+        );
+    }
+}
+
+/// A finite number can still be absurd: a start at x = 1e308 passed and gave a 300-digit
+/// separation. Positions, speeds, headings and path parameters are refused by key with their
+/// range (and the number in scientific notation).
+#[test]
+fn absurd_magnitudes_are_refused_naming_the_key_and_the_range() {
+    let dir = TempDir::new("magnitudes");
+    for (set, key, range) in [
+        (
+            "followers.0.initial.x=1e308",
+            "followers[1].initial.x",
+            "±1000 m",
+        ),
+        (
+            "followers.1.initial.v=-1e9",
+            "followers[2].initial.v",
+            "±50 m/s",
+        ),
+        (
+            "followers.0.initial.phi_deg=1e308",
+            "followers[1].initial.phi_deg",
+            "±360°",
+        ),
+        (
+            "followers.0.offset=[0.0,1e5]",
+            "followers[1].offset",
+            "±1000 m",
+        ),
+        ("leader.path.speed=1e9", "leader.path.speed", "±50 m/s"),
+        ("leader.path.omega=1e6", "leader.path.omega", "±100 rad/s"),
+        (
+            "leader.path.start=[1e308,0.0]",
+            "leader.path.start",
+            "±1000 m",
+        ),
+        ("leader.path.heading0=1e308", "leader.path.heading0", "rad"),
+        ("noise.position_m=1e300", "noise.position_m", "±10 m"),
+    ] {
+        for cmd in ["check", "run"] {
+            refused_at_once(&dir.0, &[cmd, "ch3-formation", "--set", set], &[key, range]);
+        }
+    }
+    // The message shows a huge number as such, not as its 309 digits.
+    let out = fleet(
+        &dir.0,
+        &[
+            "check",
+            "ch3-formation",
+            "--set",
+            "followers.0.initial.x=1e308",
+        ],
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("got 1e308"));
+}
