@@ -18,7 +18,7 @@ fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
 }
 
 /// Per state topic: message count and the digest of its payloads in log order.
-fn state_digests(log: &std::path::Path) -> Value {
+pub(crate) fn state_digests(log: &std::path::Path) -> Value {
     let mut d: BTreeMap<String, (u64, u64)> = BTreeMap::new();
     for (topic, _, data) in messages(log) {
         if topic.starts_with("/plant/vehicles/") && topic.ends_with("/state") {

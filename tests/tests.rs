@@ -27,6 +27,9 @@ mod batch;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
 // re-assignment, leader-only tracking, clear failures, recovered logs, nothing left behind.
 mod crash;
+// Processes paused with SIGSTOP and continued: below the deadline nothing changes; beyond it the
+// misses are logged, the process rejoins, nobody is taken for dead.
+mod pause;
 // `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
 mod soak;
 // Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
