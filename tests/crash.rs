@@ -357,3 +357,74 @@ fn a_dead_plant_fails_the_run_clearly_and_the_recorder_finishes_the_log() {
         "{died:?}"
     );
 }
+
+/// `kill -9` of the launcher itself: its processes get SIGTERM (`PR_SET_PDEATHSIG`) and end,
+/// the recorder finishing the log, and the last one out removes what the launcher would have:
+/// within 5 s no process of the run is alive and nothing of its prefix is left in /dev/shm,
+/// iceoryx2's root or the temp dir (the run directory). Before, the children ran the run to its
+/// end without their launcher and left a `global_mgmt` segment and the run directory behind.
+#[test]
+fn a_killed_launcher_leaves_no_process_and_nothing_on_disk() {
+    let dir = TempDir::new("orphans");
+    let mut launcher = Command::new(bin())
+        .args([
+            "run",
+            "ch3-reassignment",
+            "--duration",
+            "25",
+            "--out",
+            "o.mcap",
+        ])
+        .current_dir(&dir.0)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn fleet");
+    let pid = launcher.id();
+    let children: BTreeSet<u32> = ["recorder", "channel", "plant"]
+        .iter()
+        .map(|r| wait_for_role(pid, &[r]))
+        .collect();
+    let t0 = Instant::now();
+    while std::fs::metadata(dir.path("o.mcap")).map_or(0, |m| m.len()) < 1_000_000 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    launcher.kill().unwrap();
+    launcher.wait().unwrap();
+    let killed = Instant::now();
+    let prefix = format!("fleet{pid}x");
+    let in_tmp = || -> Vec<String> {
+        std::fs::read_dir(std::env::temp_dir())
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with(&prefix))
+            .collect()
+    };
+    loop {
+        let procs = run_pids(pid);
+        let shm = shm_entries(&prefix);
+        let tmp = in_tmp();
+        if procs.is_empty() && shm.is_empty() && tmp.is_empty() {
+            break;
+        }
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "5 s after the launcher's death: processes {procs:?}, iceoryx2 files {shm:?}, in the \
+             temp dir {tmp:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(children.iter().all(|&p| !alive(p)), "{children:?}");
+    // The recorder finished the log: indexed, with its summary, short of the run's end.
+    let counts = python_validate(&dir.path("o.mcap"));
+    assert_eq!(counts["_summary"], true, "{counts}");
+    let log = recorder::Log::load(&dir.path("o.mcap")).unwrap();
+    let written = log
+        .recording
+        .as_ref()
+        .expect("recording metadata")
+        .ticks_written;
+    assert!(written > 0 && written < 25_000, "{written} ticks written");
+}
