@@ -19,6 +19,12 @@
 //! - no tick for a wait slice: is the plant dead? If so there is nothing left to control and the
 //!   agent ends with [`AgentError::PlantDied`].
 //!
+//! Silence alone ends nothing: a neighbour, the channel or the plant that is only paused or slow
+//! is alive, and waited for or done without until it speaks again (only a plant that never sent
+//! a first tick is given up on, after [`PLANT_TIMEOUT`]). An agent that was itself paused takes
+//! the newest measurement when it resumes and answers that tick; the ticks it slept through are
+//! gone (its car drove them motors-off), never replayed.
+//!
 //! A scheduled crash of this agent (`[[crashes]]`) SIGKILLs it on its tick, after it has read the
 //! measurement and before it answers, as a controller that dies mid-tick would.
 

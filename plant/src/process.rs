@@ -11,6 +11,19 @@
 //! every agent's output of that tick, so one wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
 //! channel's, so that a late agent is reported by the channel first and the tick still closes.
 //!
+//! # When a process is late
+//!
+//! Silence alone never kills: a process is late until the bus's liveness says it is gone.
+//!
+//! - *An agent* that missed a deadline gets its car's motors off for that tick, one
+//!   `deadline_missed` event per stretch of missed ticks, and is not waited for while it stays
+//!   silent. Any output from it, even of a tick already closed (a paused process resumes on the
+//!   tick it stopped at, then skips to the newest), or the channel hearing it, means it is back:
+//!   it is waited for again from that tick, and its first answer in time is logged ("answers
+//!   again").
+//! - *The channel*: a tick without its links within the deadline is logged, and the tick closes
+//!   without them; the next tick waits for them again, and their return is logged.
+//!
 //! # When a process dies
 //!
 //! The plant learns of deaths through the bus's liveness ([`Bus::node_alive`], iceoryx2's node

@@ -7,7 +7,9 @@
 //! Waiting: [`wait_ready`] spins for [`spin_budget`] (yielding at every turn), then blocks on a
 //! listener; [`Bus::wait_until`] polls a condition, sleeping a millisecond between looks. The
 //! bus's liveness ([`Bus::node_alive`], [`Bus::remove_dead`]) is iceoryx2's node list, asked
-//! only when someone has gone quiet.
+//! only when someone has gone quiet; a node is dead when its process is gone, never because it
+//! is silent. [`handle_signals`] keeps a stopped and continued process working: SIGINT and
+//! SIGTERM end a process, SIGSTOP/SIGCONT only pause it.
 
 use std::time::{Duration, Instant};
 
