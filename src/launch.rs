@@ -13,9 +13,19 @@
 //! - *the plant or the recorder*: the run cannot go on. The others are told to stop (SIGTERM,
 //!   SIGKILL 5 s later). A dead plant's recorder first gets up to 10 s to notice (node list),
 //!   write what it holds and name the plant in the log. A dead recorder's file has no summary:
-//!   the launcher recovers it in place ([`recover_log`]), keeping every complete chunk, with an
+//!   the launcher recovers it ([`crate::outlog`]), keeping every complete chunk, with an
 //!   `/events` note naming the recorder. Either way the run fails (exit 1) with a message naming
 //!   the dead process.
+//!
+//! A recorder that ends early by itself (SIGINT or SIGTERM to it alone) finishes what it holds;
+//! the run cannot be recorded any further, so the others are stopped and the run fails.
+//! Whatever happened, the run succeeds only when the log holds every tick of the run: the
+//! ticks the recorder wrote (or the recovery kept) are compared with the run's, and a short log
+//! fails the run (exit 1) with the gap named, "the log holds 11132 of 15000 ticks: 3868 missing".
+//!
+//! Before anything starts, `--out` is checked and the recorder's partial file made beside it
+//! ([`crate::outlog`]); the run directory (the resolved scenario, each process's stderr) is made
+//! 0700 and the log is 0600 unless [`LaunchOptions::log_mode`] says otherwise.
 
 use std::fs;
 use std::io::{Read, Seek, SeekFrom};
@@ -29,6 +39,7 @@ use plant::bus::{LEADER, vehicle_name};
 
 use crate::bundled;
 use crate::cmd::{ExitWith, InputError};
+use crate::outlog::{self, Held};
 use crate::signals;
 
 /// Changes to a scenario from the command line.
@@ -100,6 +111,10 @@ pub struct Finished {
     pub casualties: Vec<String>,
     /// The plant's wall-clock pace, when it finished its loop.
     pub timing: Option<plant::process::Timing>,
+    /// What the run left at [`Finished::log`].
+    pub held: Held,
+    /// Ticks the run has.
+    pub ticks: u64,
 }
 
 struct Proc {
@@ -167,16 +182,25 @@ pub struct LaunchOptions {
     pub keep_run_dir: bool,
     /// Print children's stderr tails on failure.
     pub quiet: bool,
+    /// Permission bits of the log (`--log-mode`); `None`: `recorder::logfile::PRIVATE`, 0600.
+    pub log_mode: Option<u32>,
+}
+
+impl LaunchOptions {
+    fn mode(&self) -> u32 {
+        self.log_mode.unwrap_or(recorder::logfile::PRIVATE)
+    }
 }
 
 /// Run a validated scenario as a fleet of processes, writing `out`.
 pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
     signals::install();
     let prefix = new_prefix();
+    let part = outlog::prepare(out, &prefix)?;
     let run_dir = std::env::temp_dir().join(format!("{prefix}run"));
-    fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    if let Err(e) = private_dir(&run_dir) {
+        let _ = fs::remove_file(&part);
+        return Err(e);
     }
     let scenario_file = run_dir.join("scenario.json");
     let mut s = s.clone();
@@ -185,14 +209,29 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
         s.timing.deadline_ms = (10_000.0 * s.timing.control_period_s).max(10.0);
     }
     let s = &s;
-    fs::write(&scenario_file, serde_json::to_vec_pretty(s)?)
-        .context("writing the resolved scenario")?;
-    let result = supervise(s, out, opts, &prefix, &run_dir, &scenario_file);
+    let result = fs::write(&scenario_file, serde_json::to_vec_pretty(s)?)
+        .context("writing the resolved scenario")
+        .and_then(|()| supervise(s, out, &part, opts, &prefix, &run_dir, &scenario_file));
     plant::bus::remove_leftovers(&prefix);
+    // Gone already unless the run failed before its recorder could write (a spawn failure).
+    let _ = fs::remove_file(&part);
     if !opts.keep_run_dir {
         let _ = fs::remove_dir_all(&run_dir);
     }
     result
+}
+
+/// Make the run directory, the owner's alone: it holds the scenario and every process's stderr.
+/// IMPORTANT: never an existing directory, which someone else could have made (and could read).
+fn private_dir(dir: &Path) -> Result<()> {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    fs::DirBuilder::new()
+        .mode(0o700)
+        .create(dir)
+        .with_context(|| format!("creating {}", dir.display()))?;
+    // The umask can only take bits away; set them exactly, whatever it is.
+    fs::set_permissions(dir, fs::Permissions::from_mode(0o700))
+        .with_context(|| format!("setting the mode of {}", dir.display()))
 }
 
 /// The processes of a run, started alike.
@@ -248,6 +287,7 @@ fn child_env(opts: &LaunchOptions) -> Vec<(&'static str, String)> {
 fn supervise(
     s: &Scenario,
     out: &Path,
+    part: &Path,
     opts: &LaunchOptions,
     prefix: &str,
     run_dir: &Path,
@@ -262,8 +302,16 @@ fn supervise(
     };
     let start = Instant::now();
     let mut procs = Vec::new();
-    let out_s = out.to_string_lossy().to_string();
-    procs.push(spawner.spawn("recorder", &["--out".into(), out_s], "recorder")?);
+    let summary_file = run_dir.join("recorder-summary.json");
+    let rec_args = [
+        "--out".into(),
+        out.to_string_lossy().to_string(),
+        "--log-mode".into(),
+        format!("{:o}", opts.mode()),
+        "--summary".into(),
+        summary_file.to_string_lossy().to_string(),
+    ];
+    procs.push(spawner.spawn("recorder", &rec_args, "recorder")?);
     procs.push(spawner.spawn("channel", &[], "channel")?);
     for id in s.vehicle_ids() {
         let name = vehicle_name(id);
@@ -309,7 +357,25 @@ fn supervise(
             }
             let st = p.status.expect("just reaped");
             // Once the run is ending, processes end as they may.
-            if st.success() || failure.is_some() || signal.is_some() {
+            if failure.is_some() || signal.is_some() {
+                continue;
+            }
+            if st.success() {
+                // The recorder ended by itself: a whole recording, or one cut short (SIGINT or
+                // SIGTERM to it alone), after which nothing of the run is recorded any more.
+                if i == recorder
+                    && let Some(end) = recorder_end(&summary_file)
+                    && end != recorder::End::Complete
+                {
+                    failure = Some(format!(
+                        "the recorder ended the log early ({})",
+                        match end {
+                            recorder::End::Terminated => "SIGINT or SIGTERM reached it",
+                            recorder::End::PlantGone => "it found the plant gone",
+                            _ => "a bus error",
+                        }
+                    ));
+                }
                 continue;
             }
             let running = plant_done.is_none();
@@ -427,22 +493,38 @@ fn supervise(
             recorder_died.as_deref().unwrap_or_default()
         ));
     }
-    // A recorder that died left a file without summary or footer: keep what reached the disk.
-    if let Some(how) = &recorder_died {
-        let why = format!("the recorder {how}");
-        let note = match recover_log(out, out, &why, Some(s)) {
-            Ok(r) => format!(
-                "the log was recovered up to the crash: {} messages{}",
-                r.messages,
-                r.last_log_time
-                    .map(|ns| format!(" up to t = {:.3} s", ns as f64 * 1e-9))
-                    .unwrap_or_default()
-            ),
-            Err(e) => format!("recovering the log failed: {e:#}"),
-        };
-        if let Some(f) = &mut failure {
-            f.push_str("; ");
-            f.push_str(&note);
+    // A recorder that died left its partial file without summary or footer: keep what reached
+    // the disk. Then the one question that decides the run: does the log hold all of it?
+    let held = outlog::settle(
+        out,
+        part,
+        &summary_file,
+        recorder_died.as_deref(),
+        s,
+        opts.mode(),
+    );
+    let note = match &held {
+        Held::Finished { ticks, .. } => outlog::gap(*ticks, s.ticks()),
+        Held::Recovered(r) => Some(format!(
+            "the log was recovered up to the crash: {} messages{}; {}",
+            r.messages,
+            r.last_log_time
+                .map(|ns| format!(" up to t = {:.3} s", ns as f64 * 1e-9))
+                .unwrap_or_default(),
+            outlog::gap(r.ticks, s.ticks()).unwrap_or_else(|| "it holds every tick".into())
+        )),
+        Held::None(why) => Some(why.clone()),
+    };
+    if let Some(note) = note {
+        match &mut failure {
+            Some(f) => {
+                f.push_str("; ");
+                f.push_str(&note);
+            }
+            // IMPORTANT: every process ended well and still the log is short (a recorder that
+            // stopped early and ended normally): never a success.
+            None if signal.is_none() => failure = Some(note),
+            None => {}
         }
     }
     let wall = start.elapsed();
@@ -461,36 +543,17 @@ fn supervise(
         peak_rss_kib,
         casualties,
         timing,
+        held,
+        ticks: s.ticks(),
     })
 }
 
-/// Recover the (possibly truncated) log `input` into `output` (`recorder::recover`); `output`
-/// may be `input` itself, through a temporary file beside it.
-pub fn recover_log(
-    input: &Path,
-    output: &Path,
-    why: &str,
-    scenario: Option<&Scenario>,
-) -> Result<recorder::recover::Recovered> {
-    let same = output == input
-        || fs::canonicalize(output)
-            .ok()
-            .is_some_and(|o| fs::canonicalize(input).ok() == Some(o));
-    let target = if same {
-        output.with_extension("recovering.mcap")
-    } else {
-        output.to_path_buf()
-    };
-    let r = recorder::recover::recover(input, &target, why, scenario);
-    if r.is_err() && same {
-        let _ = fs::remove_file(&target);
-    }
-    let r = r?;
-    if same {
-        fs::rename(&target, output)
-            .with_context(|| format!("renaming {} to {}", target.display(), output.display()))?;
-    }
-    Ok(r)
+/// How the recorder says its recording ended, once it has put the log in place.
+fn recorder_end(summary: &Path) -> Option<recorder::End> {
+    let b = fs::read(summary).ok()?;
+    serde_json::from_slice::<recorder::Summary>(&b)
+        .ok()
+        .map(|s| s.end)
 }
 
 fn describe(st: ExitStatus) -> String {
@@ -505,19 +568,27 @@ fn describe(st: ExitStatus) -> String {
 
 /// Turn an interrupted or failed run into the documented error (exit status).
 pub fn outcome(f: &Finished) -> Result<()> {
+    let log = match &f.held {
+        Held::None(_) => "no log".to_string(),
+        _ => format!("log: {}", f.log.display()),
+    };
     if let Some(sig) = f.signal {
         let code = 128 + sig;
+        let holds = match &f.held {
+            Held::None(why) => why.clone(),
+            held => {
+                let n = held.ticks().unwrap_or(0);
+                outlog::gap(n, f.ticks).unwrap_or_else(|| format!("the log holds all {n} ticks"))
+            }
+        };
         return Err(ExitWith(
             code,
-            format!(
-                "interrupted by signal {sig}; log finished at {}",
-                f.log.display()
-            ),
+            format!("interrupted by signal {sig}; {holds} ({log})"),
         )
         .into());
     }
     if let Some(why) = &f.failure {
-        bail!("run failed: {why} (log: {})", f.log.display());
+        bail!("run failed: {why} ({log})");
     }
     Ok(())
 }

@@ -14,6 +14,7 @@ mod bundled;
 mod cmd;
 mod launch;
 mod laws;
+mod outlog;
 mod overrides;
 mod signals;
 

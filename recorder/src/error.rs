@@ -10,7 +10,7 @@ pub enum Error {
     #[error(transparent)]
     Bus(#[from] plant::bus::BusError),
     /// Reading or writing the file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", io_text(.source))]
     Io {
         /// The file.
         path: PathBuf,
@@ -24,6 +24,14 @@ pub enum Error {
         path: PathBuf,
         /// Why.
         source: mcap::McapError,
+    },
+    /// The path is a directory, a device, a FIFO or a socket, where a log file was expected.
+    #[error("{path}: {what}, not a regular file: a log must be a file")]
+    NotRegular {
+        /// The path.
+        path: PathBuf,
+        /// What it is instead ("a character device", "a directory", …).
+        what: &'static str,
     },
     /// The file is a valid MCAP but not a fleet log (missing metadata, a message that is not
     /// the JSON its topic promises, …).
@@ -55,4 +63,37 @@ impl Error {
             message: message.into(),
         }
     }
+}
+
+/// An I/O error in words with its errno's name: "Read-only file system (EROFS, os error 30)".
+/// The name is what a user searches for and what the manual pages list.
+pub fn io_text(e: &std::io::Error) -> String {
+    let Some(code) = e.raw_os_error() else {
+        return e.to_string();
+    };
+    let name = match code {
+        libc::EPERM => "EPERM",
+        libc::ENOENT => "ENOENT",
+        libc::EIO => "EIO",
+        libc::EACCES => "EACCES",
+        libc::EEXIST => "EEXIST",
+        libc::EXDEV => "EXDEV",
+        libc::ENOTDIR => "ENOTDIR",
+        libc::EISDIR => "EISDIR",
+        libc::EINVAL => "EINVAL",
+        libc::EFBIG => "EFBIG",
+        libc::ENOSPC => "ENOSPC",
+        libc::EROFS => "EROFS",
+        libc::ENAMETOOLONG => "ENAMETOOLONG",
+        libc::ELOOP => "ELOOP",
+        libc::EDQUOT => "EDQUOT",
+        libc::ETXTBSY => "ETXTBSY",
+        libc::EBUSY => "EBUSY",
+        _ => return e.to_string(),
+    };
+    let text = e.to_string();
+    let words = text
+        .strip_suffix(&format!(" (os error {code})"))
+        .unwrap_or(&text);
+    format!("{words} ({name}, os error {code})")
 }

@@ -36,10 +36,12 @@
 
 #![deny(missing_docs)]
 
+pub mod collect;
 pub mod error;
 pub mod foxglove;
 pub mod laws;
 pub mod layout;
+pub mod logfile;
 pub mod process;
 pub mod proto;
 pub mod recover;

@@ -16,7 +16,6 @@
 //! A file that was finished already comes out with the same messages (and the note).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
@@ -120,6 +119,8 @@ pub struct Recovered {
     pub messages: u64,
     /// Log time of the last message copied, ns.
     pub last_log_time: Option<u64>,
+    /// Ticks whose truth it holds (log times of `/plant/vehicles/*/state` messages).
+    pub ticks: u64,
     /// The input ended before its summary and footer (it was not a finished file).
     pub truncated: bool,
     /// Why reading stopped early, if it did (the damaged or missing part).
@@ -139,7 +140,7 @@ pub fn recover(
     why: &str,
     scenario: Option<&Scenario>,
 ) -> Result<Recovered, Error> {
-    let bytes = std::fs::read(input).map_err(Error::io(input))?;
+    let bytes = crate::logfile::read(input)?;
     if bytes.len() < mcap::MAGIC.len() || !bytes.starts_with(mcap::MAGIC) {
         // Nothing reached the disk (or not even the magic): only the metadata and the note can
         // be written, and only if the scenario is known.
@@ -153,7 +154,7 @@ pub fn recover(
             ));
         }
     }
-    let file = File::create(output).map_err(Error::io(output))?;
+    let file = crate::logfile::open_for_writing(output)?;
     let opts = WriteOptions::new()
         .compression(Some(Compression::Zstd))
         .compression_level(1)
@@ -173,6 +174,7 @@ pub fn recover(
     let mut found = Recovered {
         messages: 0,
         last_log_time: None,
+        ticks: 0,
         truncated: true,
         stopped: None,
         metadata_restored: false,
@@ -182,6 +184,8 @@ pub fn recover(
     let mut metadata: BTreeSet<String> = BTreeSet::new();
     let mut sequence: BTreeMap<u16, u32> = BTreeMap::new();
     let mut stopped = None;
+    // The log time of the last state message: a tick's states share it, and ticks come in order.
+    let mut last_state: Option<u64> = None;
     // One record of the input, kept; false once the data section has ended.
     let mut keep = |rec: Record<'_>| -> Result<bool, Error> {
         match rec {
@@ -205,8 +209,15 @@ pub fn recover(
                 channels.insert(c.id, (c.topic, c.message_encoding));
             }
             Record::Message { header, data } => {
-                if !channels.contains_key(&header.channel_id) {
+                let Some((topic, _)) = channels.get(&header.channel_id) else {
                     return Ok(true);
+                };
+                if topic.starts_with("/plant/vehicles/")
+                    && topic.ends_with("/state")
+                    && last_state != Some(header.log_time)
+                {
+                    last_state = Some(header.log_time);
+                    found.ticks += 1;
                 }
                 w.write_to_known_channel(&header, &data)
                     .map_err(Error::mcap(output))?;
@@ -314,8 +325,9 @@ pub fn recover(
     let ns = found.last_log_time.unwrap_or(0);
     let t = ns as f64 * 1e-9;
     let text = format!(
-        "log recovered after {why}: {} messages up to t = {t:.3} s kept{}",
+        "log recovered after {why}: {} messages of {} ticks up to t = {t:.3} s kept{}",
         found.messages,
+        found.ticks,
         if found.truncated {
             "; what had not reached the disk is lost"
         } else {
@@ -410,6 +422,7 @@ pub fn recover(
         &[
             ("why", why.to_string()),
             ("messages", found.messages.to_string()),
+            ("ticks", found.ticks.to_string()),
             ("last_log_time_ns", ns.to_string()),
             ("truncated", found.truncated.to_string()),
             ("stopped", found.stopped.clone().unwrap_or_default()),

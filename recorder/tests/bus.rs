@@ -163,7 +163,13 @@ fn record(name: &str, upto: u64) -> (recorder::Summary, Log, Duration) {
     let rec = {
         let (prefix, s, out) = (prefix.clone(), s.clone(), out.clone());
         std::thread::spawn(move || {
-            recorder::run(&prefix, &s, &recorder::laws::Laws::default(), &out)
+            recorder::run(
+                &prefix,
+                &s,
+                &recorder::laws::Laws::default(),
+                &out,
+                recorder::logfile::PRIVATE,
+            )
         })
     };
     fake_fleet(&prefix, &s, upto);

@@ -492,13 +492,14 @@ fn report_from_synthetic_log() {
     let v = serde_json::to_value(&r).unwrap();
     assert_eq!(v["settle_s"], 0.02, "the window of rms and max is named");
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
-    assert_eq!(keys.len(), 10);
+    assert_eq!(keys.len(), 11);
     for k in [
         "scenario",
         "seed",
         "duration_s",
         "settle_s",
         "ticks",
+        "ticks_expected",
         "vehicles",
         "min_separation_m",
         "faults",

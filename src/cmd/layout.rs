@@ -36,9 +36,7 @@ pub fn write(
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    if !a.log.exists() {
-        return Err(crate::cmd::InputError(format!("{}: no such file", a.log.display())).into());
-    }
+    crate::cmd::check_log(&a.log)?;
     let input = |e: recorder::Error| crate::cmd::InputError(e.to_string());
     let scenario = recorder::report::scenario_of(&a.log).map_err(input)?;
     let laws = recorder::report::laws_of(&a.log).map_err(input)?;

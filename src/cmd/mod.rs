@@ -98,6 +98,17 @@ impl std::fmt::Display for ExitWith {
 }
 impl std::error::Error for ExitWith {}
 
+/// A log named on the command line must be there and be a regular file (a device such as
+/// `/dev/zero` would be read without end): bad input otherwise.
+pub fn check_log(path: &std::path::Path) -> Result<(), InputError> {
+    if !path.exists() {
+        return Err(InputError(format!("{}: no such file", path.display())));
+    }
+    recorder::logfile::open(path)
+        .map(|_| ())
+        .map_err(|e| InputError(e.to_string()))
+}
+
 /// Map an error to the documented exit status.
 pub fn exit_code_of(err: &anyhow::Error) -> i32 {
     if let Some(e) = err.downcast_ref::<ExitWith>() {

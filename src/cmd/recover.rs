@@ -29,11 +29,9 @@ fn default_out(input: &Path) -> PathBuf {
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    if !a.log.exists() {
-        return Err(crate::cmd::InputError(format!("{}: no such file", a.log.display())).into());
-    }
+    crate::cmd::check_log(&a.log)?;
     let out = a.out.clone().unwrap_or_else(|| default_out(&a.log));
-    let r = crate::launch::recover_log(&a.log, &out, "a crash (fleet recover)", None)
+    let r = crate::outlog::recover_log(&a.log, &out, "a crash (fleet recover)", None, None)
         .with_context(|| format!("recovering {}", a.log.display()))?;
     println!(
         "{}: {} messages{} recovered into {}",

@@ -15,9 +15,7 @@ pub struct Args {
 }
 
 pub fn execute(a: Args) -> anyhow::Result<i32> {
-    if !a.log.exists() {
-        return Err(crate::cmd::InputError(format!("{}: no such file", a.log.display())).into());
-    }
+    crate::cmd::check_log(&a.log)?;
     let report =
         recorder::report::report(&a.log).with_context(|| format!("reading {}", a.log.display()))?;
     if a.json {

@@ -37,9 +37,15 @@ pub struct PlantArgs {
 pub struct RecorderArgs {
     #[command(flatten)]
     common: CommonArgs,
-    /// The MCAP file to write.
+    /// The MCAP file to write (through its partial file beside it, `recorder::logfile`).
     #[arg(long)]
     out: PathBuf,
+    /// Permission bits of the finished log, octal.
+    #[arg(long, value_parser = crate::outlog::parse_mode, default_value = "600")]
+    log_mode: u32,
+    /// Write the recording's summary (JSON, `recorder::Summary`) here once the log is in place.
+    #[arg(long)]
+    summary: Option<PathBuf>,
 }
 
 /// Flags of an agent.
@@ -81,7 +87,17 @@ pub fn channel(a: CommonArgs) -> Result<i32> {
 
 pub fn recorder(a: RecorderArgs) -> Result<i32> {
     let s = read(&a.common.scenario)?;
-    recorder::run(&a.common.prefix, &s, &crate::laws::of(&s), &a.out)?;
+    let summary = recorder::run(
+        &a.common.prefix,
+        &s,
+        &crate::laws::of(&s),
+        &a.out,
+        a.log_mode,
+    )?;
+    if let Some(path) = &a.summary {
+        std::fs::write(path, serde_json::to_vec(&summary)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(0)
 }
 

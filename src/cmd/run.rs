@@ -23,6 +23,10 @@ pub struct Args {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Permission bits of the log and its layout, octal (default 600: the owner's alone; e.g.
+    /// 640 to share them with the group).
+    #[arg(long, value_name = "OCTAL", value_parser = crate::outlog::parse_mode)]
+    pub log_mode: Option<u32>,
     /// Keep the run directory (each process's stderr) in the temp dir.
     #[arg(long, hide = true)]
     pub keep_run_dir: bool,
@@ -45,14 +49,28 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         realtime: a.realtime,
         keep_run_dir: a.keep_run_dir,
         quiet: false,
+        log_mode: a.log_mode,
     };
     let finished = launch::launch(&scenario, &out, &opts)?;
     launch::outcome(&finished)?;
     for c in &finished.casualties {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }
+    if let crate::outlog::Held::Finished { dropped, .. } = finished.held
+        && dropped > 0
+    {
+        eprintln!(
+            "fleet: note: the log lacks {dropped} messages of the ticks it holds (see `recorder` on /events)"
+        );
+    }
     let layout = crate::cmd::layout::path_for(&out);
     crate::cmd::layout::write(&scenario, &crate::laws::of(&scenario), &layout)?;
+    // The layout says what the scenario is: it gets the log's mode.
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = opts.log_mode.unwrap_or(recorder::logfile::PRIVATE);
+        std::fs::set_permissions(&layout, std::fs::Permissions::from_mode(mode))?;
+    }
     let report = recorder::report::report(&out)?;
     let verdict = scenario
         .expect
@@ -69,11 +87,13 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         if let Some(v) = &verdict {
             print!("{}", verdict_text(v));
         }
-        let rate = scenario.ticks() as f64 / finished.wall.as_secs_f64();
+        // What the log holds, which `launch::outcome` has checked is every tick of the run.
+        let ticks = finished.held.ticks().unwrap_or(0);
+        let rate = ticks as f64 / finished.wall.as_secs_f64();
         println!(
             "log: {}  ({} ticks in {:.1} s wall, {:.0} ticks/s)",
             out.display(),
-            scenario.ticks(),
+            ticks,
             finished.wall.as_secs_f64(),
             rate
         );

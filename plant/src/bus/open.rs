@@ -95,7 +95,9 @@ pub struct Ports {
     pub channel_inbox: ev::PortFactory<Ipc>,
 }
 
-/// How many ticks the recorder may lag behind before back-pressure slows the fleet.
+/// How many ticks the recorder may lag behind before back-pressure slows the fleet: its queue of
+/// truth; its queues of agent outputs and links are twice as long, so that the plant is the
+/// process a slow or stopped recorder holds back.
 pub const RECORDER_BUFFER: usize = 1024;
 
 impl Bus {
@@ -170,7 +172,11 @@ impl Bus {
         let agent_output = b(names::AGENT_OUTPUT)?
             .publish_subscribe::<AgentOutput>()
             .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            // IMPORTANT: twice the truth's queue. A stalled recorder must block the plant (on its
+            // truth, between two ticks), not an agent: an agent blocked on its output would
+            // leave the plant waiting out the deadline, and the run would switch that car's
+            // motors off for as long as the recorder was stopped.
+            .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
             .history_size(0)
             .max_publishers(n)
             .max_subscribers(4)

@@ -135,14 +135,14 @@ fn scenario_in(
 
 /// The scenario a log was recorded from (its `scenario` metadata), without reading its messages.
 pub fn scenario_of(path: &Path) -> Result<Scenario, Error> {
-    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    let bytes = crate::logfile::read(path)?;
     scenario_in(&metadata(&bytes, path)?, path)
 }
 
 /// The laws a log's agents ran (its `laws` metadata); `None` for a log written before the
 /// recorder stored them.
 pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
-    let bytes = std::fs::read(path).map_err(Error::io(path))?;
+    let bytes = crate::logfile::read(path)?;
     let metas = metadata(&bytes, path)?;
     let Some(json) = metas.get(META_LAWS).and_then(|m| m.get("json")) else {
         return Ok(None);
@@ -155,7 +155,7 @@ pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
 impl Log {
     /// Read the log at `path`.
     pub fn load(path: &Path) -> Result<Self, Error> {
-        let bytes = std::fs::read(path).map_err(Error::io(path))?;
+        let bytes = crate::logfile::read(path)?;
         Self::from_bytes(&bytes, path)
     }
 
@@ -190,6 +190,12 @@ impl Log {
                     ticks_written: g("ticks_written")?,
                     dropped: g("dropped")?,
                     losses: Losses {
+                        // Absent from logs written before it was counted.
+                        missing_samples: m
+                            .contains_key("missing_samples")
+                            .then(|| g("missing_samples"))
+                            .transpose()?
+                            .unwrap_or(0),
                         link_gaps: g("link_gaps")?,
                         incomplete_buckets: g("incomplete_buckets")?,
                         late_samples: g("late_samples")?,
@@ -457,6 +463,21 @@ impl Log {
     /// Messages the recorder reported dropped (0 if it did not finish the file).
     pub fn dropped(&self) -> u64 {
         self.recording.as_ref().map_or(0, |r| r.dropped)
+    }
+
+    /// Ticks the log holds: as the recorder counted them, or, in a file it did not finish (a
+    /// recovered log), the ticks of the car with the most states.
+    pub fn ticks_held(&self) -> u64 {
+        self.recording.as_ref().map_or_else(
+            || {
+                self.states
+                    .values()
+                    .map(|v| v.len() as u64)
+                    .max()
+                    .unwrap_or(0)
+            },
+            |r| r.ticks_written,
+        )
     }
 }
 

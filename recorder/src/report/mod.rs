@@ -30,7 +30,11 @@
 //! - **Exclusion** comes from the first `excluded` event about the vehicle, or the plant's
 //!   `process_died` about it (a dead agent's car leaves the formation: it brakes to rest and its
 //!   neighbours treat it as excluded), whichever is first.
-//! - **dropped_messages** is the recorder's own count (metadata `recording`).
+//! - **ticks** are the ticks the log holds, **ticks_expected** those the run has: a log cut
+//!   short (the recorder stopped early, the plant died, a recovered file) holds fewer.
+//! - **dropped_messages** is the recorder's own count (metadata `recording`): every bus message
+//!   (a truth, an agent's output, a tick's links) that the ticks up to the last one written
+//!   should hold and do not.
 //!
 //! An event is "about" a vehicle when its `vehicle` field names it or, if that is empty, when
 //! an agent of that vehicle sent it.

@@ -79,8 +79,12 @@ pub struct Report {
     /// Where the window of every vehicle's `rms_error_m` and `max_error_m` starts
     /// (`expect.settle_s`): they cover t ∈ [settle_s, end], s.
     pub settle_s: f64,
-    /// Ticks recorded (the run's ticks if the recorder did not say).
+    /// Ticks the log holds ([`Log::ticks_held`]).
     pub ticks: u64,
+    /// Ticks the run has: more than `ticks` when the log is not the whole run (0 in a report
+    /// saved before this field existed).
+    #[serde(default)]
+    pub ticks_expected: u64,
     /// Simulated cars, leader first.
     pub vehicles: Vec<VehicleReport>,
     /// Smallest distance between two cars, whole run, m.
@@ -194,10 +198,8 @@ impl Report {
             seed: log.run.seed,
             duration_s: log.run.duration_s,
             settle_s: settle,
-            ticks: log
-                .recording
-                .as_ref()
-                .map_or(log.run.ticks, |r| r.ticks_written),
+            ticks: log.ticks_held(),
+            ticks_expected: log.run.ticks,
             vehicles,
             min_separation_m: log.min_separation(f64::NEG_INFINITY, f64::INFINITY),
             faults,

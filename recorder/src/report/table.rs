@@ -12,10 +12,21 @@ fn opt(x: Option<f64>, unit: &str, digits: usize) -> String {
 pub fn table(r: &Report) -> String {
     let mut out = String::new();
     let total: u64 = r.messages.values().sum();
+    // A log that is not the whole run says so first thing.
+    let ticks = if r.ticks < r.ticks_expected {
+        format!(
+            "{} of {} ticks ({} missing)",
+            r.ticks,
+            r.ticks_expected,
+            r.ticks_expected - r.ticks
+        )
+    } else {
+        format!("{} ticks", r.ticks)
+    };
     let _ = writeln!(
         out,
-        "{} (seed {}): {} s, {} ticks, {} messages, {} dropped",
-        r.scenario, r.seed, r.duration_s, r.ticks, total, r.dropped_messages
+        "{} (seed {}): {} s, {ticks}, {} messages, {} dropped",
+        r.scenario, r.seed, r.duration_s, total, r.dropped_messages
     );
     let _ = writeln!(
         out,

@@ -20,8 +20,8 @@
 //! - `run`: `scenario` (name), `seed`, `duration_s`, `ticks`, `control_period_s`;
 //! - `laws` ([`crate::laws::META_LAWS`]): `json` → the run's [`crate::laws::Laws`];
 //! - `recording` (written by [`LogWriter::finish`]): how the recording ended and what it lost
-//!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `link_gaps`, `incomplete_buckets`,
-//!   `late_samples`, `out_of_range`).
+//!   (`end`, `ticks_expected`, `ticks_written`, `dropped`, `missing_samples`, `link_gaps`,
+//!   `incomplete_buckets`, `late_samples`, `out_of_range`).
 
 mod events;
 mod plot;
@@ -153,7 +153,7 @@ pub struct LogWriter<W: Write + Seek> {
 impl LogWriter<BufWriter<File>> {
     /// Create (truncate) the file at `path` and write the log's header, metadata and channels.
     pub fn create(path: &Path, scenario: &Scenario, laws: &Laws) -> Result<Self, Error> {
-        let file = File::create(path).map_err(Error::io(path))?;
+        let file = crate::logfile::open_for_writing(path)?;
         Self::new(
             BufWriter::with_capacity(1 << 20, file),
             scenario,
@@ -633,6 +633,7 @@ impl<W: Write + Seek> LogWriter<W> {
             ("ticks_expected", summary.ticks_expected.to_string()),
             ("ticks_written", summary.ticks_written.to_string()),
             ("dropped", summary.dropped.to_string()),
+            ("missing_samples", losses.missing_samples.to_string()),
             ("link_gaps", losses.link_gaps.to_string()),
             ("incomplete_buckets", losses.incomplete_buckets.to_string()),
             ("late_samples", losses.late_samples.to_string()),

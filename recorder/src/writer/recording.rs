@@ -45,22 +45,28 @@ impl End {
 /// What a recording lost, by cause.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Losses {
+    /// Bus messages missing from the ticks up to the last one written: per tick the truth, the
+    /// output of every agent the plant has not called dead (`process_died`) and the links (until
+    /// the channel has gone), one each; a tick not written at all misses every one of them.
+    #[serde(default)]
+    pub missing_samples: u64,
     /// Ticks missing between the link samples received (the channel's service overwrites the
-    /// oldest samples rather than block a dead agent's neighbours).
+    /// oldest samples rather than block a dead agent's neighbours); also in `missing_samples`.
     pub link_gaps: u64,
-    /// Ticks written with a part missing (truth, an agent's output or the links). An agent the
-    /// plant has called dead (`process_died`) owes no output from that tick on.
+    /// Ticks written with a part missing (truth, an agent's output or the links).
     pub incomplete_buckets: u64,
-    /// Samples that arrived after their tick had been written (or twice), not written.
+    /// Samples that arrived after their tick had been written (counted missing then), or twice.
     pub late_samples: u64,
     /// Samples for ticks outside 0…ticks−1, not written (not counted as dropped).
     pub out_of_range: u64,
 }
 
 impl Losses {
-    /// `link_gaps + incomplete_buckets + late_samples`.
+    /// Every message lost: `missing_samples`. The other counts say where; each of their
+    /// messages is in it once (a link gap is a tick's missing links, a late sample was missing
+    /// when its tick was written).
     pub fn dropped(&self) -> u64 {
-        self.link_gaps + self.incomplete_buckets + self.late_samples
+        self.missing_samples
     }
 }
 

@@ -67,6 +67,9 @@ pub struct Args {
     /// computed; the logs of runs that could not complete are always kept).
     #[arg(long)]
     pub keep_logs: bool,
+    /// Permission bits of the logs, octal (default 600: the owner's alone).
+    #[arg(long, value_name = "OCTAL", value_parser = crate::outlog::parse_mode)]
+    pub log_mode: Option<u32>,
 }
 
 pub fn execute(a: Args) -> Result<i32> {
@@ -123,7 +126,7 @@ pub fn execute(a: Args) -> Result<i32> {
     std::thread::scope(|scope| {
         for _ in 0..a.jobs.min(total) {
             let (tx, jobs, next) = (tx.clone(), &jobs, &next);
-            let keep = a.keep_logs;
+            let (keep, mode) = (a.keep_logs, a.log_mode);
             scope.spawn(move || {
                 loop {
                     if signals::received().is_some() {
@@ -131,7 +134,7 @@ pub fn execute(a: Args) -> Result<i32> {
                     }
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { return };
-                    if let Some(row) = run_one(job, keep)
+                    if let Some(row) = run_one(job, keep, mode)
                         && tx.send((i, row)).is_err()
                     {
                         return;

@@ -51,11 +51,12 @@ pub(super) struct Row {
 }
 
 /// Run one job to its row; `None` when a signal interrupted it (it is no result).
-pub(super) fn run_one(job: &Job, keep_logs: bool) -> Option<Row> {
+pub(super) fn run_one(job: &Job, keep_logs: bool, log_mode: Option<u32>) -> Option<Row> {
     let opts = launch::LaunchOptions {
         realtime: false,
         keep_run_dir: false,
         quiet: true,
+        log_mode,
     };
     let drawn = drawn_cells(&job.scenario);
     let error = |why: String| Row {
