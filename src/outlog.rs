@@ -147,8 +147,14 @@ pub fn settle(
                 "the recorder {}",
                 recorder_died.unwrap_or("ended without finishing the log")
             );
-            match recover_log(part, out, &why, Some(s), Some(mode)) {
-                Ok(r) => Held::Recovered(r),
+            // A file without a single tick is no log of this run: it would only replace
+            // whatever was at `out` with the scenario and a note.
+            match recover_if(part, out, &why, Some(s), Some(mode), |r| r.ticks > 0) {
+                Ok((r, true)) => Held::Recovered(r),
+                Ok((_, false)) => Held::None(format!(
+                    "the recorder died before it wrote a tick, so there is no log: {}",
+                    untouched(out)
+                )),
                 Err(e) => Held::None(format!(
                     "recovering the log failed: {e:#}; {}",
                     untouched(out)
@@ -170,6 +176,19 @@ pub fn recover_log(
     scenario: Option<&Scenario>,
     mode: Option<u32>,
 ) -> Result<recorder::recover::Recovered> {
+    recover_if(input, output, why, scenario, mode, |_| true).map(|(r, _)| r)
+}
+
+/// [`recover_log`], but `output` is replaced only if `accept` takes what was recovered;
+/// returns it and whether it was put in place.
+fn recover_if(
+    input: &Path,
+    output: &Path,
+    why: &str,
+    scenario: Option<&Scenario>,
+    mode: Option<u32>,
+    accept: impl FnOnce(&recorder::recover::Recovered) -> bool,
+) -> Result<(recorder::recover::Recovered, bool)> {
     let name = output
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -182,12 +201,14 @@ pub fn recover_log(
             .unwrap_or(logfile::PRIVATE),
     };
     let r = recorder::recover::recover(input, &temp, why, scenario).and_then(|r| {
-        logfile::publish(&temp, output, mode)?;
-        Ok(r)
+        let take = accept(&r);
+        if take {
+            logfile::publish(&temp, output, mode)?;
+        }
+        Ok((r, take))
     });
-    if r.is_err() {
-        let _ = fs::remove_file(&temp);
-    }
+    // Gone once published; otherwise nothing of it may stay.
+    let _ = fs::remove_file(&temp);
     r.with_context(|| format!("recovering {} into {}", input.display(), output.display()))
 }
 

@@ -29,6 +29,9 @@ mod batch;
 mod crash;
 // `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
 mod soak;
+// The log is the whole run or the run says it is not: the recorder stopped, asked to stop or dead
+// before it wrote; --out a device, a directory, a read-only place; bounded readers; file modes.
+mod recording;
 // Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
 // plain `cargo test`; tests/run.sh runs it on its own).
 mod foxglove;
