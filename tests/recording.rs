@@ -292,6 +292,8 @@ fn measured(dir: &Path, args: &[&str]) -> (Option<i32>, Duration, u64, String) {
     use std::os::unix::process::ExitStatusExt;
     let err_path = dir.join("measured.stderr");
     let t0 = Instant::now();
+    // Reaped by wait4 below, which also gives its peak memory.
+    #[allow(clippy::zombie_processes)]
     let child = Command::new(bin())
         .args(args)
         .current_dir(dir)
