@@ -13,8 +13,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::util::{
-    TempDir, alive, bin, crash_scenario, describe, fleet, messages, python_validate, report,
-    run_pids, shm_entries, wait_for_role,
+    TempDir, alive, bin, crash_scenario, describe, fleet, messages, partial_with, python_validate,
+    report, run_pids, shm_entries, wait_for_role,
 };
 
 /// A run of `scenario` writing `out` in `dir`, spawned.
@@ -177,11 +177,7 @@ fn an_external_sigkill_of_an_agent_is_the_same_case() {
     // Kill it once the fleet runs, whatever the machine's load (a fixed sleep is not): a log
     // past 1 MB is half a simulated second of ticks (about 1.7 MB/s). Before tick 0 the plant
     // would still be waiting for the dead agent to connect.
-    let t0 = Instant::now();
-    while std::fs::metadata(dir.path("k.mcap")).map_or(0, |m| m.len()) < 1_000_000 {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    partial_with(&dir.0, 1_000_000);
     assert!(
         Command::new("kill")
             .args(["-KILL", &victim.to_string()])

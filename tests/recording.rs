@@ -10,8 +10,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::util::{
-    TempDir, alive, bin, crash_scenario, describe, fleet_ok, messages, python_validate, report,
-    run_pids, shm_entries, wait_for_role,
+    TempDir, alive, bin, crash_scenario, describe, fleet_ok, hidden, messages, partial_with,
+    python_validate, report, run_pids, shm_entries, wait_for_role,
 };
 
 /// `fleet ARGS` in `dir`, spawned with its output piped.
@@ -39,37 +39,6 @@ fn finish(child: Child) -> Output {
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).to_string()
-}
-
-/// Files in `dir` whose name starts with a dot: the recorder's partial file, a recovery's.
-fn hidden(dir: &Path) -> Vec<PathBuf> {
-    fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.'))
-        .collect()
-}
-
-/// The recorder's partial file in `dir` once it holds `bytes`: by then the plant is well into
-/// its run, and at most its queues (a few thousand ticks) ahead of what reached the file.
-fn partial_with(dir: &Path, bytes: u64) -> PathBuf {
-    let t0 = Instant::now();
-    loop {
-        if let Some(p) = hidden(dir).into_iter().find(|p| {
-            p.to_string_lossy().ends_with(".part")
-                && fs::metadata(p).is_ok_and(|m| m.len() >= bytes)
-        }) {
-            return p;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "no partial file of {bytes} bytes in {}: {:?}",
-            dir.display(),
-            hidden(dir)
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
 }
 
 fn kill(pid: u32, sig: &str) {

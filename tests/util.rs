@@ -307,3 +307,35 @@ pub fn wait_for_role(launcher: u32, args: &[&str]) -> u32 {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// Files in `dir` whose name starts with a dot: a recorder's partial file, a recovery's.
+pub fn hidden(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .collect()
+}
+
+/// The recorder's partial file in `dir` (the log while the run lasts, hidden beside `--out`,
+/// `recorder::logfile::partial`) once it holds `bytes`, waiting up to 60 s. The recorder writes
+/// no faster than the fleet runs, so a log of 1 MB is a fleet a few thousand ticks into its run.
+pub fn partial_with(dir: &Path, bytes: u64) -> PathBuf {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(p) = hidden(dir).into_iter().find(|p| {
+            p.to_string_lossy().ends_with(".part")
+                && std::fs::metadata(p).is_ok_and(|m| m.len() >= bytes)
+        }) {
+            return p;
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(60),
+            "no partial log of {bytes} bytes in {}: {:?}",
+            dir.display(),
+            hidden(dir)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
