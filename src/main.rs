@@ -7,8 +7,9 @@
 //! `soak` runs a large fleet for minutes and fails if any process's memory or the run's shared
 //! memory grows, or anything is left in /dev/shm.
 //!
-//! Exit codes: 0 success; 1 the run failed (a process died, a bus error); 2 bad input (a
-//! malformed scenario, a bad flag); 130 interrupted by SIGINT; 143 terminated by SIGTERM.
+//! Exit codes: 0 success; 1 the run failed (a process died, a bus error, a log that is not the
+//! whole run); 2 bad input (a malformed scenario, a bad flag, an `--out` or a log that is not a
+//! regular file or cannot be written); 130 interrupted by SIGINT; 143 terminated by SIGTERM.
 
 mod bundled;
 mod cmd;

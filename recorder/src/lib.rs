@@ -7,6 +7,9 @@
 //!   `fleet/channel/links`, `fleet/events`, see [`plant::bus`]), never takes part in the
 //!   lock-step, and writes each tick once all of it is in, in a fixed order, so that the same
 //!   scenario and seed give the same log, message for message.
+//!   [`collect::Collector`] files what it reads into per-tick buckets and decides when a tick is
+//!   written and what was lost; a slow or stopped recorder holds the fleet back through
+//!   iceoryx2's back-pressure rather than losing data.
 //! - [`writer::LogWriter`] turns a tick's data and events into messages: the fleet's own topics
 //!   ([`topics`], protobuf per [`proto`]) and, for the eye, a 3D scene and frame tree
 //!   ([`scene`], [`foxglove`]).
@@ -19,6 +22,9 @@
 //! - [`layout::layout`] is the Foxglove layout made for a run (`fleet layout`, and beside every
 //!   log `fleet run` writes): 3D, errors, fault estimates beside the injected faults, δ, the
 //!   law's internals and the events, fitted to the team and the run's laws.
+//! - [`logfile`] is the log as a file: written as a hidden partial file beside its target and
+//!   renamed into place once finished, 0600 unless asked otherwise; read only if it is a
+//!   regular file, and no further than its size.
 //! - [`recover::recover`] rewrites the log of a recorder that died mid-run (a truncated file)
 //!   as a finished one, keeping every complete chunk.
 //! - [`report::Log`] loads a log into time series; [`report::Report`] is what `fleet run`
