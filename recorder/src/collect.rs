@@ -357,13 +357,23 @@ impl Collector {
         Ok(n)
     }
 
-    /// At the end: write every bucket still held, in tick order, with what it has; then every
-    /// remaining event, sorted.
+    /// At the end: write every bucket still held up to the newest truth read, in tick order,
+    /// with what it has; then every remaining event, sorted.
+    ///
+    /// The recording ends with the plant's last truth it read. A later tick's samples (agents
+    /// answer a tick before the plant closes it) are of a tick in flight, which the log does not
+    /// hold: written, they would make a tick of one agent's output, counted as held and as all
+    /// its other parts lost.
     pub fn flush_all<W: std::io::Write + std::io::Seek>(
         &mut self,
         w: &mut LogWriter<W>,
     ) -> Result<(), Error> {
+        let last = self.newest_truth;
         while let Some((&k, _)) = self.buckets.first_key_value() {
+            if last.is_none_or(|n| k > n) {
+                self.buckets.clear();
+                break;
+            }
             self.write_bucket(k, w, true)?;
         }
         self.write_events(w, None)
@@ -542,6 +552,24 @@ mod tests {
         // The links of tick 1 after all: late, and no second count.
         c.add_links(1, 0.0, &[]);
         assert_eq!((c.losses().late_samples, c.losses().dropped()), (1, 6));
+    }
+
+    #[test]
+    fn the_recording_ends_with_the_newest_truth() {
+        let mut c = Collector::new(2, 100, 0.01);
+        let mut w = writer(&c);
+        for k in 0..3 {
+            c.add_truth(k, 0.0, &truth(2));
+            c.add_agent(&agent(0, k));
+            c.add_agent(&agent(1, k));
+            c.add_links(k, 0.0, &[]);
+        }
+        // Agent 0 has answered ticks 3 and 4, which the plant never closed.
+        c.add_agent(&agent(0, 3));
+        c.add_agent(&agent(0, 4));
+        c.write_ready(&mut w, usize::MAX, false).unwrap();
+        c.flush_all(&mut w).unwrap();
+        assert_eq!((w.ticks_written(), c.losses()), (3, Losses::default()));
     }
 
     #[test]
