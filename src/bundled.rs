@@ -48,7 +48,7 @@ pub struct Source {
 pub fn resolve(arg: &str) -> Result<Source, plant::ScenarioError> {
     let path = Path::new(arg);
     if path.exists() || arg.contains('/') || arg.ends_with(".toml") {
-        let text = std::fs::read_to_string(path).map_err(|source| plant::ScenarioError::Read {
+        let text = read_regular(path).map_err(|source| plant::ScenarioError::Read {
             path: path.into(),
             source,
         })?;
@@ -77,4 +77,25 @@ pub fn resolve(arg: &str) -> Result<Source, plant::ScenarioError> {
             ),
         }),
     }
+}
+
+/// A scenario file's text: a regular file only, read no further than its size. A device such as
+/// `/dev/zero` would otherwise be read until memory runs out, and a FIFO block the open.
+fn read_regular(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)?;
+    let m = f.metadata()?;
+    if !m.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file: a scenario must be a TOML file",
+        ));
+    }
+    let mut text = String::with_capacity(m.len() as usize);
+    f.take(m.len()).read_to_string(&mut text)?;
+    Ok(text)
 }

@@ -300,22 +300,30 @@ fn measured(dir: &Path, args: &[&str]) -> (Option<i32>, Duration, u64, String) {
 #[test]
 fn devices_directories_and_read_only_places_are_refused_at_once_with_their_cause() {
     let dir = TempDir::new("rec-targets");
-    for args in [
-        &["run", "--duration", "1", "--out", "/dev/full"][..],
-        &["report", "/dev/full"],
-        &["recover", "/dev/full"],
-        &["recover", "/dev/zero", "--out", "z.mcap"],
-        &["layout", "/dev/zero"],
+    let device = |d: &str| format!("{d}: a character device, not a regular file");
+    for (args, says) in [
+        (
+            &["run", "--duration", "1", "--out", "/dev/full"][..],
+            device("/dev/full"),
+        ),
+        (&["report", "/dev/full"], device("/dev/full")),
+        (&["recover", "/dev/full"], device("/dev/full")),
+        (
+            &["recover", "/dev/zero", "--out", "z.mcap"],
+            device("/dev/zero"),
+        ),
+        (&["layout", "/dev/zero"], device("/dev/zero")),
+        // Not a log, but read the same way: a scenario.
+        (
+            &["check", "/dev/zero"],
+            "/dev/zero: cannot read: not a regular file".into(),
+        ),
     ] {
         let (code, took, rss_kib, err) = measured(&dir.0, args);
-        let dev = args.iter().find(|a| a.starts_with("/dev/")).unwrap();
         assert_eq!(code, Some(2), "{args:?}: {err}");
         assert!(took < Duration::from_secs(5), "{args:?} took {took:?}");
         assert!(rss_kib < 100 * 1024, "{args:?} grew to {rss_kib} KiB");
-        assert!(
-            err.contains(&format!("{dev}: a character device, not a regular file")),
-            "{args:?}: {err}"
-        );
+        assert!(err.contains(&says), "{args:?}: {err}");
     }
     assert!(!dir.path("z.mcap").exists());
 

@@ -280,14 +280,14 @@ fn stop_requested(bus: &Bus, d: Duration) -> bool {
 
 /// After the plant's `end` event: read until nothing has come for [`END_QUIET`] (a send held up
 /// by back-pressure may still be delivering to this subscriber), writing what is ready; the
-/// caller flushes the rest.
+/// caller flushes the rest. Returns whether SIGINT or SIGTERM cut it short.
 fn finish_after_end(
     bus: &Bus,
     ports: &Ports,
     subs: &Subs,
     c: &mut Collector,
     w: &mut LogWriter<std::io::BufWriter<std::fs::File>>,
-) -> Result<(), Error> {
+) -> Result<bool, Error> {
     let mut quiet = Instant::now();
     while !c.done() {
         let got = subs.drain(c, false)?;
@@ -300,10 +300,10 @@ fn finish_after_end(
             break;
         }
         if stop_requested(bus, IDLE_WAIT) {
-            break;
+            return Ok(!c.done());
         }
     }
-    Ok(())
+    Ok(false)
 }
 
 fn record(
@@ -337,8 +337,12 @@ fn record(
             // The plant has closed its last tick, so every live process has sent all it will;
             // the last ticks of a dead agent would otherwise wait for a lag the plant never
             // builds up again (and the plant, lingering for the recorder, would wait too).
-            finish_after_end(bus, ports, subs, c, w)?;
-            return Ok(End::Complete);
+            let stopped = finish_after_end(bus, ports, subs, c, w)?;
+            return Ok(if stopped {
+                End::Terminated
+            } else {
+                End::Complete
+            });
         }
         let pause = if got == 0 && wrote == 0 {
             let quiet = c.started() && last_data.elapsed() >= PLANT_GONE_QUIET;
