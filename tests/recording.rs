@@ -256,14 +256,15 @@ fn a_recorder_that_dies_before_writing_leaves_an_existing_file_byte_identical() 
 }
 
 /// Run `fleet ARGS` in `dir` to its end (killed after 20 s): exit code, wall time, peak memory
-/// (KiB, from wait4) and stderr.
+/// (KiB) and stderr.
+///
+/// IMPORTANT: the peak is the child's own `VmHWM`, sampled while it runs. `wait4`'s `ru_maxrss`
+/// would not do: Linux carries the high-water mark across `execve`, so a child forked from this
+/// test process (which holds whole logs in memory) would report the test's size.
 fn measured(dir: &Path, args: &[&str]) -> (Option<i32>, Duration, u64, String) {
-    use std::os::unix::process::ExitStatusExt;
     let err_path = dir.join("measured.stderr");
     let t0 = Instant::now();
-    // Reaped by wait4 below, which also gives its peak memory.
-    #[allow(clippy::zombie_processes)]
-    let child = Command::new(bin())
+    let mut child = Command::new(bin())
         .args(args)
         .current_dir(dir)
         .stdin(Stdio::null())
@@ -271,30 +272,25 @@ fn measured(dir: &Path, args: &[&str]) -> (Option<i32>, Duration, u64, String) {
         .stderr(fs::File::create(&err_path).unwrap())
         .spawn()
         .unwrap();
-    let pid = child.id() as i32;
-    let (status, rss) = loop {
-        let mut status = 0;
-        // SAFETY: an all-zero rusage is valid for wait4 to fill; the pointers are locals.
-        let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-        // SAFETY: wait4 on our own child, not reaped elsewhere (`child` is never waited on).
-        let r = unsafe { libc::wait4(pid, &mut status, libc::WNOHANG, &mut usage) };
-        if r == pid {
-            break (status, usage.ru_maxrss as u64);
+    let hwm = |pid: u32| -> Option<u64> {
+        let status = fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+        let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+        line.split_whitespace().nth(1)?.parse().ok()
+    };
+    let mut peak = 0;
+    let status = loop {
+        peak = peak.max(hwm(child.id()).unwrap_or(0));
+        if let Some(st) = child.try_wait().unwrap() {
+            break st;
         }
         if t0.elapsed() > Duration::from_secs(20) {
-            // SAFETY: kill(2) on our own unreaped child.
-            unsafe { libc::kill(pid, libc::SIGKILL) };
+            let _ = child.kill();
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(Duration::from_millis(2));
     };
     let took = t0.elapsed();
     let err = fs::read_to_string(&err_path).unwrap();
-    (
-        std::process::ExitStatus::from_raw(status).code(),
-        took,
-        rss,
-        err,
-    )
+    (status.code(), took, peak, err)
 }
 
 #[test]
