@@ -130,16 +130,6 @@ fn nobody_dead_and_every_follower_back(dir: &Path, log_path: &Path) -> recorder:
     log
 }
 
-/// Ticks on which car `id`'s truth says its controller missed the deadline.
-fn missed_ticks(log: &recorder::Log, id: &str) -> Vec<u64> {
-    let period = log.run.control_period_s;
-    log.states[id]
-        .iter()
-        .filter(|s| s.data.deadline_missed)
-        .map(|s| (s.data.t / period).round() as u64)
-        .collect()
-}
-
 /// The channel, the plant, agent 2 and the leader stopped 1.5 s together (each blocked in a
 /// wait, where a resume used to fail it): below every deadline, so lock-step waits and the log
 /// is the very one the golden test pins.
@@ -178,19 +168,19 @@ fn a_pause_below_the_deadline_changes_nothing() {
     );
 }
 
-/// Agent 2, then the leader, each stopped 0.4 s with a 200 ms deadline, then the channel 0.8 s: the
-/// fleet carries on without the agent (its car motors-off for exactly the ticks it missed), it
-/// skips to the newest tick when it resumes and is waited for again; the channel's absence
-/// costs ticks their links. Every miss is logged, every process answers again.
+/// Agent 2, then the leader, each stopped 1.5 s with a 1 s deadline (long enough that a
+/// loaded machine misses none), then the channel 2.5 s (past the plant's deadline, twice the
+/// channel's): the fleet carries on without the agent, its car motors-off for the ticks it
+/// missed and only those; it skips to the newest tick when it resumes and is waited for again.
+/// Every miss is logged, every process answers again.
 #[test]
 fn paused_processes_miss_their_deadlines_and_rejoin() {
     let dir = TempDir::new("pause-long");
-    let extra = ["--duration", "45", "--set", "timing.deadline_ms=200"];
+    let extra = ["--duration", "60", "--set", "timing.deadline_ms=1000"];
     let child = spawn(&dir.0, "ch3-formation", "p.mcap", &extra);
     let (channel, _, agents) = roles(child.id(), &["2", "L"]);
     wait_ticking(&dir.path("p.mcap"));
-    // The channel past the plant's deadline, twice the channel's.
-    for (pid, ms) in [(agents[0], 400), (agents[1], 400), (channel, 800)] {
+    for (pid, ms) in [(agents[0], 1500), (agents[1], 1500), (channel, 2500)] {
         pause(&[pid], Duration::from_millis(ms));
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -204,24 +194,20 @@ fn paused_processes_miss_their_deadlines_and_rejoin() {
             events(&log)
         );
     }
-    // Motors off for one stretch of ticks (the pause), on again from its answer on.
-    let missed = missed_ticks(&log, "2");
-    assert!(missed.len() > 10, "car 2 missed {} ticks", missed.len());
-    let (first, last) = (missed[0], *missed.last().unwrap());
-    assert_eq!(
-        missed.len() as u64,
-        last - first + 1,
-        "car 2 missed ticks outside its pause"
-    );
-    let back = (last + 1) as f64 * log.run.control_period_s;
-    let after: Vec<_> = log.states["2"]
+    // Motors off on exactly the ticks it missed (the scenario has no fault), on at the end.
+    let states = &log.states["2"];
+    let missed = states.iter().filter(|s| s.data.deadline_missed).count();
+    assert!(missed > 10, "car 2 missed {missed} ticks");
+    let odd: Vec<_> = states
         .iter()
-        .filter(|s| s.data.t >= back)
+        .filter(|s| s.data.alive == s.data.deadline_missed)
+        .map(|s| s.data.t)
         .collect();
     assert!(
-        after.len() > 1000 && after.iter().all(|s| s.data.alive),
-        "car 2's motors after its return"
+        odd.is_empty(),
+        "car 2's motors and its missed ticks disagree at t = {odd:?}"
     );
+    assert!(states.last().unwrap().data.alive);
 }
 
 /// Agent 2 and the leader stopped for 5 s, the channel for 5 s from just after its deadline
