@@ -15,6 +15,10 @@ use std::time::{Duration, Instant};
 
 use crate::util::{TempDir, bin, describe, report, wait_for_role};
 
+/// Every tenth tick in the log: the runs past the deadline are judged on their events and a
+/// decimated trace, and a tenth of the log is a tenth of the time spent reading it.
+const SMALL_LOG: &str = "record.every_ticks=10";
+
 /// `fleet run SCENARIO --out OUT [extra…]` in `dir`, spawned.
 fn spawn(dir: &Path, scenario: &str, out: &str, extra: &[&str]) -> Child {
     Command::new(bin())
@@ -27,11 +31,11 @@ fn spawn(dir: &Path, scenario: &str, out: &str, extra: &[&str]) -> Child {
         .expect("spawn fleet")
 }
 
-/// Wait until the run's log holds a couple of chunks (a few thousand ticks): it is ticking,
-/// whatever the machine's load.
-fn wait_ticking(log: &Path) {
+/// Wait until the run's log holds `bytes` (a chunk is written per MB: about a thousand ticks of
+/// a whole log, nine thousand of a [`SMALL_LOG`]): it is ticking, whatever the machine's load.
+fn wait_ticking(log: &Path, bytes: u64) {
     let t0 = Instant::now();
-    while std::fs::metadata(log).map_or(0, |m| m.len()) < 2_000_000 {
+    while std::fs::metadata(log).map_or(0, |m| m.len()) < bytes {
         assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -138,7 +142,7 @@ fn a_pause_below_the_deadline_changes_nothing() {
     let dir = TempDir::new("pause-short");
     let child = spawn(&dir.0, "ch3-formation", "p.mcap", &[]);
     let (channel, plant, agents) = roles(child.id(), &["2", "L"]);
-    wait_ticking(&dir.path("p.mcap"));
+    wait_ticking(&dir.path("p.mcap"), 2_000_000);
     // The channel first: the others then wait for its links or their next tick.
     signal("STOP", &[channel]);
     std::thread::sleep(Duration::from_millis(50));
@@ -176,10 +180,17 @@ fn a_pause_below_the_deadline_changes_nothing() {
 #[test]
 fn paused_processes_miss_their_deadlines_and_rejoin() {
     let dir = TempDir::new("pause-long");
-    let extra = ["--duration", "60", "--set", "timing.deadline_ms=1000"];
+    let extra = [
+        "--duration",
+        "75",
+        "--set",
+        "timing.deadline_ms=1000",
+        "--set",
+        SMALL_LOG,
+    ];
     let child = spawn(&dir.0, "ch3-formation", "p.mcap", &extra);
     let (channel, _, agents) = roles(child.id(), &["2", "L"]);
-    wait_ticking(&dir.path("p.mcap"));
+    wait_ticking(&dir.path("p.mcap"), 1_000_000);
     for (pid, ms) in [(agents[0], 1500), (agents[1], 1500), (channel, 2500)] {
         pause(&[pid], Duration::from_millis(ms));
         std::thread::sleep(Duration::from_millis(100));
@@ -210,25 +221,27 @@ fn paused_processes_miss_their_deadlines_and_rejoin() {
     assert!(states.last().unwrap().data.alive);
 }
 
-/// Agent 2 and the leader stopped for 5 s, the channel for 5 s from just after its deadline
-/// (so that the fleet does not race on for seconds of ticks meanwhile): each misses its
-/// deadline, whichever order the timeouts take, then all three answer again, nobody is taken
-/// for dead, and the followers end within their bound.
+/// Pauses of 5 s and more, staggered so that the fleet does not race on for seconds of ticks
+/// meanwhile and each one misses a deadline whatever the timing: agent 2 and the leader stopped,
+/// then the channel just after the channel's deadline gave up on them; the agents continued once
+/// the plant's deadline has passed on the tick the channel never closed (2 + 4 s), the channel
+/// 5 s after it stopped. Each misses its deadline, all three answer again, nobody is taken for
+/// dead, and the followers end within their bound.
 #[test]
-fn a_five_second_pause_is_a_missed_deadline_and_everyone_rejoins() {
+fn five_second_pauses_are_missed_deadlines_and_everyone_rejoins() {
     let dir = TempDir::new("pause-5s");
-    let child = spawn(&dir.0, "ch3-formation", "p.mcap", &[]);
+    let child = spawn(&dir.0, "ch3-formation", "p.mcap", &["--set", SMALL_LOG]);
     let (channel, _, agents) = roles(child.id(), &["2", "L"]);
-    wait_ticking(&dir.path("p.mcap"));
+    wait_ticking(&dir.path("p.mcap"), 1_000_000);
     signal("STOP", &agents);
     std::thread::sleep(Duration::from_millis(2050));
     signal("STOP", &[channel]);
-    std::thread::sleep(Duration::from_millis(2950));
+    std::thread::sleep(Duration::from_millis(4250));
     signal("CONT", &agents);
-    std::thread::sleep(Duration::from_millis(2050));
+    std::thread::sleep(Duration::from_millis(750));
     signal("CONT", &[channel]);
     let o = child.wait_with_output().unwrap();
-    succeeded(&o, "ch3-formation (agent 2, L, channel paused 5 s)");
+    succeeded(&o, "ch3-formation (agent 2, L 6.3 s, channel 5 s paused)");
     let log = nobody_dead_and_every_follower_back(&dir.0, &dir.path("p.mcap"));
     for who in [Some("2"), Some("L"), None] {
         assert!(
