@@ -381,11 +381,8 @@ fn a_killed_launcher_leaves_no_process_and_nothing_on_disk() {
         .iter()
         .map(|r| wait_for_role(pid, &[r]))
         .collect();
-    let t0 = Instant::now();
-    while std::fs::metadata(dir.path("o.mcap")).map_or(0, |m| m.len()) < 1_000_000 {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    // Ticking: the log, a partial file while the run lasts, holds its first chunk.
+    partial_with(&dir.0, 1_000_000);
     launcher.kill().unwrap();
     launcher.wait().unwrap();
     let killed = Instant::now();

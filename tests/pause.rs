@@ -11,9 +11,9 @@
 
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use crate::util::{TempDir, bin, describe, report, wait_for_role};
+use crate::util::{TempDir, bin, describe, partial_with, report, wait_for_role};
 
 /// Every tenth tick in the log: the runs past the deadline are judged on their events and a
 /// decimated trace, and a tenth of the log is a tenth of the time spent reading it.
@@ -31,14 +31,11 @@ fn spawn(dir: &Path, scenario: &str, out: &str, extra: &[&str]) -> Child {
         .expect("spawn fleet")
 }
 
-/// Wait until the run's log holds `bytes` (a chunk is written per MB: about a thousand ticks of
-/// a whole log, nine thousand of a [`SMALL_LOG`]): it is ticking, whatever the machine's load.
+/// Wait until the run's log — while it runs, the recorder's partial file beside `log`
+/// ([`partial_with`]) — holds `bytes` (a chunk is written per MB: about a thousand ticks of a
+/// whole log, nine thousand of a [`SMALL_LOG`]): it is ticking, whatever the machine's load.
 fn wait_ticking(log: &Path, bytes: u64) {
-    let t0 = Instant::now();
-    while std::fs::metadata(log).map_or(0, |m| m.len()) < bytes {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    partial_with(log.parent().expect("a log in a directory"), bytes);
 }
 
 fn signal(sig: &str, pids: &[u32]) {
