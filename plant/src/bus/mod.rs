@@ -36,6 +36,7 @@ mod crash;
 mod events;
 mod names;
 mod open;
+mod wait;
 mod plant_to_agent;
 mod plant_to_recorder;
 mod shm;
@@ -46,13 +47,11 @@ pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
-pub use open::{
-    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, SPIN_ENV, publisher, send_slice, spin_budget,
-    wait_ready,
-};
+pub use open::{Bus, BusError, Ipc, Ports, RECORDER_BUFFER, publisher, send_slice};
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
 pub use shm::{leftovers, remove_leftovers};
+pub use wait::{SLICE_ENV, SPIN_ENV, SpinPolicy, ask_for_short_slices, spin_budget, wait_ready};
 
 /// A vehicle's number: 0 is the leader L, 1…N the followers, as in the thesis.
 pub type VehicleId = u32;

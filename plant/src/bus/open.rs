@@ -414,79 +414,10 @@ where
     Ok(())
 }
 
-/// The environment variable that overrides [`spin_budget`], in microseconds (0: never spin).
-pub const SPIN_ENV: &str = "FLEET_SPIN_US";
-
-/// How long a process spins (yielding the CPU at each turn) for the next sample before it blocks
-/// on its listener: 200 µs unless [`SPIN_ENV`] says otherwise.
-///
-/// Blocking alone costs a wake-up per hop, and on this virtual machine waking a blocked process
-/// costs tens of microseconds (an idle vCPU must be woken through the hypervisor): with every
-/// process blocking at once, a leader and 4 followers run at 6 000–9 000 ticks/s. The spin
-/// must outlast a whole tick of the lock-step, since an agent waits from its answer to the next
-/// tick: a spin shorter than the tick ends in a block, the block lengthens the tick, and the
-/// fleet locks into its slow pace. 50 µs was about one tick and left the 4-follower fleet
-/// alternating between ~16 k and ~33 k ticks/s; 200 µs is about four ticks (BENCHMARKS.md).
-///
-/// This is not busy spinning: each turn yields the CPU to whatever else is runnable, and the
-/// spin is bounded, so an idle or stalled fleet sleeps on its listeners after 200 µs. At
-/// wall-clock pace (`fleet run --realtime`) the launcher turns spinning off, since a tick then
-/// lasts a control period and waking costs nothing worth saving.
-pub fn spin_budget() -> Duration {
-    static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
-    *SPIN.get_or_init(|| {
-        let us = std::env::var(SPIN_ENV)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(200u64);
-        Duration::from_micros(us)
-    })
-}
-
-/// Wait until `ready()` holds: spin for [`spin_budget`], then block on `listener` for at most
-/// `timeout`. Returns whether `ready()` held.
-///
-/// IMPORTANT: a wait that succeeds while spinning does not consume the pending notification.
-/// iceoryx2 sends a notification's socket datagram only when the listener has consumed the
-/// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
-/// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
-/// finally blocks is harmless, because data never travels in events.
-pub fn wait_ready(
-    listener: &Listener<Ipc>,
-    timeout: Duration,
-    mut ready: impl FnMut() -> bool,
-) -> Result<bool, BusError> {
-    let spin = spin_budget();
-    if !spin.is_zero() {
-        let t0 = Instant::now();
-        loop {
-            if ready() {
-                return Ok(true);
-            }
-            if t0.elapsed() >= spin {
-                break;
-            }
-            std::thread::yield_now();
-        }
-    }
-    if ready() {
-        return Ok(true);
-    }
-    listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
-        iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
-        e => BusError::Iceoryx {
-            what: "wait",
-            service: "listener".into(),
-            message: format!("{e:?}"),
-        },
-    })?;
-    Ok(ready())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bus::Measured;
+    use crate::bus::{Measured, wait_ready};
 
     fn prefix(name: &str) -> String {
         format!("fleettest{}{}_", std::process::id(), name)
