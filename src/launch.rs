@@ -172,6 +172,8 @@ pub struct LaunchOptions {
 /// Run a validated scenario as a fleet of processes, writing `out`.
 pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
     signals::install();
+    // Before any child is spawned: they inherit it, the recorder too (`plant::bus::wait`).
+    plant::bus::ask_for_short_slices();
     let prefix = new_prefix();
     let run_dir = std::env::temp_dir().join(format!("{prefix}run"));
     fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;

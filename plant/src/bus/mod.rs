@@ -36,10 +36,10 @@ mod crash;
 mod events;
 mod names;
 mod open;
-mod wait;
 mod plant_to_agent;
 mod plant_to_recorder;
 mod shm;
+mod wait;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;

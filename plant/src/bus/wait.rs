@@ -343,7 +343,11 @@ mod tests {
                 stopped = true;
                 break;
             }
-            p.record(i % 10 == 0, if i % 10 == 0 { QUICK } else { BUDGET }, BUDGET);
+            p.record(
+                i % 10 == 0,
+                if i % 10 == 0 { QUICK } else { BUDGET },
+                BUDGET,
+            );
         }
         assert!(stopped);
         // One in three caught: spinning goes on.
