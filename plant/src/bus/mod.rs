@@ -20,12 +20,15 @@
 //! wake the plant themselves).
 //!
 //! The plant, the channel and each agent wait on one inbox event (`plant/inbox`,
-//! `channel/inbox`, `tick`) through [`wait_ready`]: a bounded spin that yields the CPU at every
-//! turn ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
-//! `--realtime`), then a block on the listener. Data never travels in events, and every wake-up
-//! drains every subscriber, because events coalesce. The recorder takes no part in the
-//! lock-step and has no inbox: it drains its subscribers and sleeps between drains that bring
-//! nothing.
+//! `channel/inbox`, `tick`) through [`wait_ready`]: a spin that yields the CPU at every turn
+//! ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
+//! `--realtime`), then a block on the listener. The spin happens only while it pays
+//! ([`SpinPolicy`]): on a machine that something else keeps busy, a yielding spinner loses its
+//! CPU for whole scheduler slices, so there every wait blocks, and the launcher asks the kernel
+//! for short slices ([`ask_for_short_slices`]) so that a blocked process, once woken, gets a
+//! CPU at once. Data never travels in events, and every wake-up drains every subscriber,
+//! because events coalesce. The recorder takes no part in the lock-step and has no inbox: it
+//! drains its subscribers and sleeps between drains that bring nothing.
 
 use iceoryx2::prelude::ZeroCopySend;
 

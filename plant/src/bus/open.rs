@@ -4,9 +4,9 @@
 //! starts first creates it. The run's prefix (`Config.global.prefix`) keeps parallel runs apart;
 //! the launcher removes everything under it when the run ends ([`super::remove_leftovers`]).
 //!
-//! Waiting: [`wait_ready`] spins for [`spin_budget`] (yielding at every turn), then blocks on a
-//! listener; [`Bus::wait_until`] polls a condition, sleeping a millisecond between looks. The
-//! bus's liveness ([`Bus::node_alive`], [`Bus::remove_dead`]) is iceoryx2's node list, asked
+//! Waiting: the lock-step's waits are [`super::wait_ready`]'s (`wait.rs`); [`Bus::wait_until`]
+//! polls a condition, sleeping a millisecond between looks, for the waits off the lock-step's
+//! path (start-up, the end of a run). The bus's liveness ([`Bus::node_alive`], [`Bus::remove_dead`]) is iceoryx2's node list, asked
 //! only when someone has gone quiet.
 
 use std::time::{Duration, Instant};
@@ -417,7 +417,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bus::{Measured, wait_ready};
+    use crate::bus::Measured;
 
     fn prefix(name: &str) -> String {
         format!("fleettest{}{}_", std::process::id(), name)
@@ -469,20 +469,5 @@ mod tests {
         }
         crate::bus::remove_leftovers(&a);
         crate::bus::remove_leftovers(&b);
-    }
-
-    #[test]
-    fn a_waiter_returns_when_data_is_there_and_times_out_when_not() {
-        let p = prefix("wait");
-        {
-            let bus = Bus::open(&p, "w", 1).unwrap();
-            let ports = bus.ports().unwrap();
-            let listener = Ports::listener(&ports.tick, "tick").unwrap();
-            let t0 = Instant::now();
-            assert!(!wait_ready(&listener, Duration::from_millis(20), || false).unwrap());
-            assert!(t0.elapsed() >= Duration::from_millis(20));
-            assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
-        }
-        crate::bus::remove_leftovers(&p);
     }
 }

@@ -1,6 +1,26 @@
-//! Waiting for the next sample: spin while spinning pays, block when it does not.
+//! Waiting for the next sample: spin while spinning pays, block when it does not, and ask the
+//! scheduler for slices short enough that a blocked process is woken at once.
 //!
-//! EXPERIMENT BUILD: knobs FLEET_POLL_US, FLEET_ADAPT, FLEET_WAIT_STATS.
+//! The plant, the channel and every agent wait through [`wait_ready`]: a spin that yields the
+//! CPU at every turn, then a block on the process's listener. Three findings shape it, all on
+//! this project's machine (2 vCPU, Linux 6.18, EEVDF, HZ = 250; BENCHMARKS.md, "A busy machine"):
+//!
+//! - *On an idle machine, spinning pays.* A blocked process takes tens of microseconds to wake
+//!   here, and a fleet whose every process blocks runs at a third to a half of the rate of one
+//!   that spins ([`spin_budget`]).
+//! - *On a saturated machine, spinning is pure loss.* When something else keeps both CPUs busy
+//!   (two `yes > /dev/null`), a yielding spinner hands its CPU to the busy loop, which keeps it
+//!   for a whole slice (1.4 ms here); the spinner sees its sample only then, and the lock-step
+//!   waits for it: 285 ticks/s instead of ~24 000. [`SpinPolicy`] watches for exactly that, a
+//!   spin that overran its budget, and blocks instead; it tries spinning again ever more rarely
+//!   while it keeps losing.
+//! - *A blocked process must be allowed to preempt.* EEVDF lets a waking task preempt the
+//!   running one only if it is eligible and, against a task still inside its slice, only if its
+//!   own slice is shorter. With the kernel's default slice a woken fleet process waits behind the
+//!   busy loop until the next scheduling event on its CPU: the 4 ms scheduler tick or, most
+//!   often, the launcher's 2 ms supervision poll. That was the "1 ms floor" (993 ticks/s with
+//!   spinning off). [`ask_for_short_slices`] asks for 100 µs, the kernel's minimum: no privilege
+//!   is needed, and a process gets no more CPU for it, only sooner.
 
 use std::cell::RefCell;
 use std::time::{Duration, Instant};
@@ -12,8 +32,8 @@ use super::{BusError, Ipc};
 /// The environment variable that overrides [`spin_budget`], in microseconds (0: never spin).
 pub const SPIN_ENV: &str = "FLEET_SPIN_US";
 
-/// The environment variable that overrides the scheduler slice [`ask_for_short_slices`] asks
-/// for, in microseconds (0: leave the kernel's default).
+/// The environment variable that overrides the slice [`ask_for_short_slices`] asks for, in
+/// microseconds (0: keep the kernel's default).
 pub const SLICE_ENV: &str = "FLEET_SLICE_US";
 
 fn env_us(name: &str, default: u64) -> u64 {
@@ -24,28 +44,31 @@ fn env_us(name: &str, default: u64) -> u64 {
 }
 
 /// How long a process spins at most (yielding the CPU at each turn) for the next sample before
-/// it blocks on its listener: 200 µs unless [`SPIN_ENV`] says otherwise.
+/// it blocks on its listener: 200 µs unless [`SPIN_ENV`] says otherwise. Whether it spins at all
+/// is [`SpinPolicy`]'s call.
+///
+/// The spin must outlast a whole tick of the lock-step, since an agent waits from its answer to
+/// the next tick: a spin shorter than the tick ends in a block, the block lengthens the tick, and
+/// the fleet locks into its slow pace. 50 µs was about one tick and left the 4-follower fleet
+/// alternating between ~16 k and ~33 k ticks/s; 200 µs is about four ticks (BENCHMARKS.md).
+///
+/// At wall-clock pace (`fleet run --realtime`) the launcher sets 0: a tick then lasts a control
+/// period, every spin would end in a block, and waking costs nothing worth saving.
 pub fn spin_budget() -> Duration {
     static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
     *SPIN.get_or_init(|| Duration::from_micros(env_us(SPIN_ENV, 200)))
 }
 
-fn poll_budget() -> Duration {
-    static POLL: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
-    *POLL.get_or_init(|| Duration::from_micros(env_us("FLEET_POLL_US", 0)))
-}
-
-fn adapt() -> bool {
-    static A: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *A.get_or_init(|| env_us("FLEET_ADAPT", 1) != 0)
-}
-
-fn stats_on() -> bool {
-    static A: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *A.get_or_init(|| env_us("FLEET_WAIT_STATS", 0) != 0)
-}
-
-/// Ask the kernel for a short time slice for this thread and the processes it starts.
+/// Ask the kernel for a 100 µs time slice (EEVDF's custom slice, Linux 6.12 and later; unless
+/// [`SLICE_ENV`] says otherwise) for the calling thread and every process it starts from now on.
+/// Returns whether the kernel took it. The launcher asks before it spawns a run's processes, so
+/// the recorder and the launcher's own supervision poll have it too; [`wait_ready`] asks once
+/// more, for a process started some other way.
+///
+/// Why: see the module's doc. The slice is a latency request, not a share: a process with a
+/// short slice is picked sooner and preempted sooner, and gets the same CPU time. The nice value
+/// and the policy are kept; a process under another policy (real-time, `SCHED_IDLE`) is left as
+/// it is. Older kernels accept the call and ignore the slice.
 pub fn ask_for_short_slices() -> bool {
     let us = env_us(SLICE_ENV, 100);
     if us == 0 {
@@ -56,6 +79,7 @@ pub fn ask_for_short_slices() -> bool {
 
 #[cfg(target_os = "linux")]
 fn set_slice(slice: Duration) -> bool {
+    /// `struct sched_attr` of sched_setattr(2), its first version (48 bytes).
     #[repr(C)]
     #[derive(Default)]
     struct SchedAttr {
@@ -72,7 +96,7 @@ fn set_slice(slice: Duration) -> bool {
     const SCHED_BATCH: u32 = 3;
     let size = std::mem::size_of::<SchedAttr>() as u32;
     let mut attr = SchedAttr::default();
-    // SAFETY: sched_getattr writes at most `size` bytes into `attr`, a SchedAttr of that size.
+    // SAFETY: sched_getattr writes at most `size` bytes into `attr`, which is that large.
     let r = unsafe {
         libc::syscall(
             libc::SYS_sched_getattr,
@@ -85,10 +109,12 @@ fn set_slice(slice: Duration) -> bool {
     if r != 0 || !matches!(attr.policy, SCHED_OTHER | SCHED_BATCH) {
         return false;
     }
+    // The nice value read back is passed back: setting 0 would be a raise, refused without
+    // privilege (or, as root, silently undoing the user's `nice`).
     attr.size = size;
     attr.flags = 0;
     attr.runtime = slice.as_nanos() as u64;
-    // SAFETY: sched_setattr reads `size` bytes of `attr`.
+    // SAFETY: sched_setattr reads `attr.size` bytes of `attr`.
     let r = unsafe { libc::syscall(libc::SYS_sched_setattr, 0, &attr as *const SchedAttr, 0) };
     r == 0
 }
@@ -98,20 +124,47 @@ fn set_slice(_: Duration) -> bool {
     false
 }
 
-/// The adaptive decision whether to spin.
+/// Whether the next wait spins: spin while spinning pays, rest (block at once) when it does not.
+///
+/// A spin that catches its sample within the budget saved a wake-up ([`WAKE_US`] of credit). A
+/// spin that ran out its budget cost a little CPU ([`EXPIRED_US`]). A spin that *overran* its
+/// budget lost the CPU for that long during a yield — something else held it for a scheduler
+/// slice, which is what a saturated machine does — and costs every microsecond of the overrun.
+/// Spinning goes on while the credit stays positive, so one lost slice (≥ 1 ms) ends it at once,
+/// while a quiet machine's occasional late tick does not. Then the policy rests: it blocks for
+/// [`REST_MIN`] waits, spins once to probe, and rests [`REST_GROWTH`] times longer after every
+/// probe that fails, up to [`REST_MAX`] waits (about a second under load, half a second once the
+/// machine is quiet again); credit back at its cap means the machine is quiet, and rests start
+/// short again. Probes are rare because each one on a busy machine costs a slice for the whole
+/// lock-step; and a spinner that keeps catching its samples on a busy machine still burns CPU
+/// time the scheduler charges it, which it later pays for in waits.
+///
+/// Pure and deterministic: [`wait_ready`] measures, this decides.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SpinPolicy {
+    /// µs the recent spins saved, net, at most [`BALANCE_MAX`].
     balance: i64,
+    /// Waits left to block before the next probe.
     resting: u32,
+    /// How long the next rest lasts, in waits.
     rest: u32,
 }
 
+/// What a spin that caught its sample saved: a wake-up of a blocked process, µs (tens here).
 const WAKE_US: i64 = 25;
+/// What a spin that ran its budget out without a sample cost, µs: yielding, it gave its CPU
+/// to whoever needed it, so little; spinning stops when fewer than one spin in five catches.
 const EXPIRED_US: i64 = 6;
+/// The most credit spinning keeps: a quiet machine absorbs an overrun of this many µs.
 const BALANCE_MAX: i64 = 64 * WAKE_US;
+/// The credit a probe starts with: two catches' worth.
 const PROBE: i64 = 2 * WAKE_US;
+/// The first rest, in waits.
 const REST_MIN: u32 = 16;
-const REST_MAX: u32 = 4096;
+/// How much longer each rest lasts than the last, while probes fail.
+const REST_GROWTH: u32 = 8;
+/// The longest rest, in waits.
+const REST_MAX: u32 = 8192;
 
 impl Default for SpinPolicy {
     fn default() -> Self {
@@ -120,7 +173,7 @@ impl Default for SpinPolicy {
 }
 
 impl SpinPolicy {
-    /// A policy that starts out spinning.
+    /// A policy that starts out spinning, with half the credit it can hold.
     pub const fn new() -> Self {
         Self {
             balance: BALANCE_MAX / 2,
@@ -129,7 +182,7 @@ impl SpinPolicy {
         }
     }
 
-    /// Whether the next wait spins.
+    /// Whether the next wait spins; a wait that does not counts down the rest.
     pub fn spins(&mut self) -> bool {
         if self.resting == 0 {
             return true;
@@ -141,7 +194,8 @@ impl SpinPolicy {
         false
     }
 
-    /// What the last spin came to.
+    /// What the last spin came to: whether it `found` its sample, after `spent` (the time when
+    /// it found it, or when it gave up), against the `budget` it had.
     pub fn record(&mut self, found: bool, spent: Duration, budget: Duration) {
         let over = spent.saturating_sub(budget).as_micros().min(1 << 40) as i64;
         if found && over == 0 {
@@ -155,89 +209,61 @@ impl SpinPolicy {
         if self.balance <= 0 {
             self.balance = 0;
             self.resting = self.rest;
-            self.rest = (self.rest * 2).min(REST_MAX);
+            self.rest = (self.rest * REST_GROWTH).min(REST_MAX);
         }
     }
 }
 
-#[derive(Default)]
-struct State {
-    policy: SpinPolicy,
-    init: bool,
-    waits: u64,
-    spun: u64,
-    caught: u64,
-    late: u64,
-    polled: u64,
-    blocked: u64,
-    spin_time: Duration,
-}
-
 thread_local! {
-    static STATE: RefCell<State> = RefCell::new(State::default());
+    /// This thread's policy; `None` until its first wait (which asks for the short slice).
+    static POLICY: RefCell<Option<SpinPolicy>> = const { RefCell::new(None) };
 }
 
-/// Wait until `ready()` holds: spin for [`spin_budget`], then block on `listener` for at most
-/// `timeout`. Returns whether `ready()` held.
+/// Wait until `ready()` holds: spin for at most [`spin_budget`] if [`SpinPolicy`] says spinning
+/// pays, then block on `listener` for at most `timeout`. Returns whether `ready()` held.
+///
+/// IMPORTANT: a wait that succeeds while spinning does not consume the pending notification.
+/// iceoryx2 sends a notification's socket datagram only when the listener has consumed the
+/// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
+/// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
+/// finally blocks is harmless, because data never travels in events.
 pub fn wait_ready(
     listener: &Listener<Ipc>,
     timeout: Duration,
     mut ready: impl FnMut() -> bool,
 ) -> Result<bool, BusError> {
     let spin = spin_budget();
-    let spins = STATE.with_borrow_mut(|s| {
-        if !s.init {
-            s.init = true;
+    let spins = POLICY.with_borrow_mut(|p| {
+        let p = p.get_or_insert_with(|| {
             ask_for_short_slices();
-        }
-        s.waits += 1;
-        if stats_on() && s.waits.is_multiple_of(4096) {
-            eprintln!(
-                "wait stats: waits {} spun {} caught {} late {} polled {} blocked {} spin_time {:?} policy {:?}",
-                s.waits, s.spun, s.caught, s.late, s.polled, s.blocked, s.spin_time, s.policy
-            );
-        }
-        !spin.is_zero() && (!adapt() || s.policy.spins())
+            SpinPolicy::new()
+        });
+        !spin.is_zero() && p.spins()
     });
     if spins {
         let t0 = Instant::now();
-        let (got, e) = loop {
-            let r = ready();
-            let e = t0.elapsed();
-            if r || e >= spin {
-                break (r, e);
+        let (found, spent) = loop {
+            // The time is taken after the look: a sample found after a yield that lost the CPU
+            // for a slice is found late, and must count as such.
+            let found = ready();
+            let spent = t0.elapsed();
+            if found || spent >= spin {
+                break (found, spent);
             }
             std::thread::yield_now();
         };
-        STATE.with_borrow_mut(|s| {
-            s.spun += 1;
-            s.spin_time += e;
-            if got && e <= spin {
-                s.caught += 1;
-            } else if got {
-                s.late += 1;
+        POLICY.with_borrow_mut(|p| {
+            if let Some(p) = p {
+                p.record(found, spent, spin);
             }
-            s.policy.record(got, e, spin);
         });
-        if got {
+        if found {
             return Ok(true);
-        }
-    }
-    let poll = poll_budget();
-    if !poll.is_zero() {
-        let t0 = Instant::now();
-        while t0.elapsed() < poll {
-            if ready() {
-                STATE.with_borrow_mut(|s| s.polled += 1);
-                return Ok(true);
-            }
-            std::hint::spin_loop();
         }
     }
     if ready() {
         return Ok(true);
     }
-    STATE.with_borrow_mut(|s| s.blocked += 1);
     listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
         iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
         e => BusError::Iceoryx {
@@ -310,7 +336,11 @@ mod tests {
             p.record(false, Duration::from_millis(2), BUDGET);
         }
         assert_eq!(rests[0], REST_MIN);
-        assert!(rests.windows(2).all(|w| w[1] == (2 * w[0]).min(REST_MAX)));
+        assert!(
+            rests
+                .windows(2)
+                .all(|w| w[1] == (REST_GROWTH * w[0]).min(REST_MAX))
+        );
         assert_eq!(*rests.last().unwrap(), REST_MAX);
     }
 
@@ -356,5 +386,20 @@ mod tests {
             assert!(p.spins());
             p.record(i % 3 == 0, if i % 3 == 0 { QUICK } else { BUDGET }, BUDGET);
         }
+    }
+
+    #[test]
+    fn a_waiter_returns_when_data_is_there_and_times_out_when_not() {
+        let p = format!("fleettest{}wait_", std::process::id());
+        {
+            let bus = crate::bus::Bus::open(&p, "w", 1).unwrap();
+            let ports = bus.ports().unwrap();
+            let listener = crate::bus::Ports::listener(&ports.tick, "tick").unwrap();
+            let t0 = Instant::now();
+            assert!(!wait_ready(&listener, Duration::from_millis(20), || false).unwrap());
+            assert!(t0.elapsed() >= Duration::from_millis(20));
+            assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
+        }
+        crate::bus::remove_leftovers(&p);
     }
 }
