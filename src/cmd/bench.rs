@@ -14,6 +14,9 @@
 //!    the channel in this process, one agent process per vehicle (`fleet bench-agent`), no
 //!    recorder — the baseline iceoryx2 has to beat.
 //!
+//! `--busy N` runs N busy loops beside the multi-process fleet (1.), as two `yes > /dev/null` in
+//! the same session would: the fleet on a machine that something else keeps busy.
+//!
 //! Speed is measured here, never asserted in a test.
 
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -43,6 +46,61 @@ pub struct Args {
     /// Skip the Unix-socket comparison.
     #[arg(long)]
     pub no_sockets: bool,
+    /// Busy loops to run beside the multi-process fleet (threads of this process that never
+    /// pause, like `yes > /dev/null`): the fleet on a machine that something else keeps busy.
+    #[arg(long, default_value_t = 0)]
+    pub busy: usize,
+}
+
+/// Threads that keep CPUs busy while switched on, like `yes > /dev/null`.
+///
+/// IMPORTANT: started before the first fleet: a thread inherits its creator's scheduler slice,
+/// and the launcher asks for a short one (`plant::bus::ask_for_short_slices`), which a busy loop
+/// of someone else's would not have.
+struct Busy {
+    on: std::sync::Arc<std::sync::atomic::AtomicU8>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+const IDLE: u8 = 0;
+const SPIN: u8 = 1;
+const STOP: u8 = 2;
+
+impl Busy {
+    fn start(n: usize) -> Self {
+        use std::sync::atomic::{AtomicU8, Ordering};
+        let on = std::sync::Arc::new(AtomicU8::new(IDLE));
+        let threads = (0..n)
+            .map(|_| {
+                let on = on.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    loop {
+                        match on.load(Ordering::Relaxed) {
+                            SPIN => x = std::hint::black_box(x.wrapping_add(1)),
+                            IDLE => std::thread::sleep(std::time::Duration::from_millis(1)),
+                            _ => return,
+                        }
+                    }
+                })
+            })
+            .collect();
+        Self { on, threads }
+    }
+
+    fn set(&self, spin: bool) {
+        let v = if spin { SPIN } else { IDLE };
+        self.on.store(v, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl Drop for Busy {
+    fn drop(&mut self) {
+        self.on.store(STOP, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
 }
 
 /// A bench scenario: `n` followers in two columns behind a virtual leader on a straight line,
@@ -100,6 +158,7 @@ pub fn execute(a: Args) -> Result<i32> {
     let dir = std::env::temp_dir().join(format!("fleet-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let mut rows = Vec::new();
+    let busy = Busy::start(a.busy);
     for &n in &a.followers {
         let short = scenario(n, a.duration, a.record_every)?;
         let long = scenario(n, 2.0 * a.duration, a.record_every)?;
@@ -107,10 +166,12 @@ pub fn execute(a: Args) -> Result<i32> {
             quiet: false,
             ..Default::default()
         };
+        busy.set(true);
         let f1 = launch::launch(&short, &dir.join("short.mcap"), &opts)?;
         launch::outcome(&f1)?;
         let f2 = launch::launch(&long, &dir.join("long.mcap"), &opts)?;
         launch::outcome(&f2)?;
+        busy.set(false);
         let dt = (f2.wall.as_secs_f64() - f1.wall.as_secs_f64()).max(1e-9);
         let ipc = (long.ticks() - short.ticks()) as f64 / dt;
         let sustained = f2
@@ -187,11 +248,18 @@ fn inprocess_with_log(s: &Scenario, out: &std::path::Path) -> Result<f64> {
 fn table(rows: &[Row], a: &Args) -> String {
     let mut s = String::new();
     s += &format!(
-        "Simulated {} s and {} s at 1 ms per tick; per-tick topics recorded every {} tick(s).\n\n",
+        "Simulated {} s and {} s at 1 ms per tick; per-tick topics recorded every {} tick(s).\n",
         a.duration,
         2.0 * a.duration,
         a.record_every
     );
+    if a.busy > 0 {
+        s += &format!(
+            "{} busy loop(s) ran beside the multi-process fleet (not beside the in-process runs).\n",
+            a.busy
+        );
+    }
+    s += "\n";
     s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | plant loop, mean [ticks/s] | plant loop, 10th-percentile 1000-tick window [ticks/s] | in-process [ticks/s] | in-process + log [ticks/s] | log writing [µs/tick] | Unix sockets, no recorder [ticks/s] |\n";
     s += "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
