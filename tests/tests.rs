@@ -24,11 +24,19 @@ mod house;
 mod gains;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
+// Campaigns cut into shards and merged back; the Slurm and Kubernetes examples checked.
+mod shard;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);
 // re-assignment, leader-only tracking, clear failures, recovered logs, nothing left behind.
 mod crash;
+// Processes paused with SIGSTOP and continued: below the deadline nothing changes; beyond it the
+// misses are logged, the process rejoins, nobody is taken for dead.
+mod pause;
 // `fleet soak` at a small size: a real fleet passes it, one it cannot judge fails it.
 mod soak;
+// The log is the whole run or the run says it is not: the recorder stopped, asked to stop or dead
+// before it wrote; --out a device, a directory, a read-only place; bounded readers; file modes.
+mod recording;
 // Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
 // plain `cargo test`; tests/run.sh runs it on its own).
 mod foxglove;

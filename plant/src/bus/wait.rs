@@ -264,14 +264,24 @@ pub fn wait_ready(
     if ready() {
         return Ok(true);
     }
-    listener.timed_wait(|_| {}, timeout).map_err(|e| match e {
-        iceoryx2::port::listener::ListenerWaitError::InterruptSignal => BusError::Terminated,
-        e => BusError::Iceoryx {
-            what: "wait",
-            service: "listener".into(),
-            message: format!("{e:?}"),
-        },
-    })?;
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(_) => {}
+        // IMPORTANT: on Linux a wait blocked on a socket with a timeout returns EINTR when its
+        // process is stopped and continued (SIGSTOP/SIGCONT, signal(7)), though no handler ran;
+        // that is a paused process resuming, not a termination.
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+            if super::open::termination_requested() {
+                return Err(BusError::Terminated);
+            }
+        }
+        Err(e) => {
+            return Err(BusError::Iceoryx {
+                what: "wait",
+                service: "listener".into(),
+                message: format!("{e:?}"),
+            });
+        }
+    }
     Ok(ready())
 }
 
