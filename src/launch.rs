@@ -223,6 +223,8 @@ impl LaunchOptions {
 /// Run a validated scenario as a fleet of processes, writing `out`.
 pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
     signals::install();
+    // Before any child is spawned: they inherit it, the recorder too (`plant::bus::wait`).
+    plant::bus::ask_for_short_slices();
     let prefix = new_prefix();
     let part = outlog::prepare(out, &prefix)?;
     let run_dir = run_dir(&prefix);

@@ -20,12 +20,15 @@
 //! wake the plant themselves).
 //!
 //! The plant, the channel and each agent wait on one inbox event (`plant/inbox`,
-//! `channel/inbox`, `tick`) through [`wait_ready`]: a bounded spin that yields the CPU at every
-//! turn ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
-//! `--realtime`), then a block on the listener. Data never travels in events, and every wake-up
-//! drains every subscriber, because events coalesce. The recorder takes no part in the
-//! lock-step and has no inbox: it drains its subscribers and sleeps between drains that bring
-//! nothing.
+//! `channel/inbox`, `tick`) through [`wait_ready`]: a spin that yields the CPU at every turn
+//! ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
+//! `--realtime`), then a block on the listener. The spin happens only while it pays
+//! ([`SpinPolicy`]): on a machine that something else keeps busy, a yielding spinner loses its
+//! CPU for whole scheduler slices, so there every wait blocks, and the launcher asks the kernel
+//! for short slices ([`ask_for_short_slices`]) so that a blocked process, once woken, gets a
+//! CPU at once. Data never travels in events, and every wake-up drains every subscriber,
+//! because events coalesce. The recorder takes no part in the lock-step and has no inbox: it
+//! drains its subscribers and sleeps between drains that bring nothing.
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -39,6 +42,7 @@ mod open;
 mod plant_to_agent;
 mod plant_to_recorder;
 mod shm;
+mod wait;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
@@ -46,13 +50,11 @@ pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
-pub use open::{
-    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, SPIN_ENV, handle_signals, publisher, send_slice,
-    spin_budget, wait_ready,
-};
+pub use open::{Bus, BusError, Ipc, Ports, RECORDER_BUFFER, handle_signals, publisher, send_slice};
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
 pub use shm::{leftovers, live_nodes, remove_leftovers};
+pub use wait::{SLICE_ENV, SPIN_ENV, SpinPolicy, ask_for_short_slices, spin_budget, wait_ready};
 
 /// A vehicle's number: 0 is the leader L, 1…N the followers, as in the thesis.
 pub type VehicleId = u32;

@@ -4,12 +4,13 @@
 //! starts first creates it. The run's prefix (`Config.global.prefix`) keeps parallel runs apart;
 //! the launcher removes everything under it when the run ends ([`super::remove_leftovers`]).
 //!
-//! Waiting: [`wait_ready`] spins for [`spin_budget`] (yielding at every turn), then blocks on a
-//! listener; [`Bus::wait_until`] polls a condition, sleeping a millisecond between looks. The
-//! bus's liveness ([`Bus::node_alive`], [`Bus::remove_dead`]) is iceoryx2's node list, asked
-//! only when someone has gone quiet; a node is dead when its process is gone, never because it
-//! is silent. [`handle_signals`] keeps a stopped and continued process working: SIGINT and
-//! SIGTERM end a process, SIGSTOP/SIGCONT only pause it.
+//! Waiting: the lock-step's waits are [`super::wait_ready`]'s (`wait.rs`); [`Bus::wait_until`]
+//! polls a condition, sleeping a millisecond between looks, for the waits off the lock-step's
+//! path (start-up, the end of a run). The bus's liveness ([`Bus::node_alive`],
+//! [`Bus::remove_dead`]) is iceoryx2's node list, asked only when someone has gone quiet; a node
+//! is dead when its process is gone, never because it is silent. [`handle_signals`] keeps a
+//! stopped and continued process working: SIGINT and SIGTERM end a process, SIGSTOP/SIGCONT only
+//! pause it.
 
 use std::time::{Duration, Instant};
 
@@ -458,88 +459,9 @@ where
     Ok(())
 }
 
-/// The environment variable that overrides [`spin_budget`], in microseconds (0: never spin).
-pub const SPIN_ENV: &str = "FLEET_SPIN_US";
-
-/// How long a process spins (yielding the CPU at each turn) for the next sample before it blocks
-/// on its listener: 200 µs unless [`SPIN_ENV`] says otherwise.
-///
-/// Blocking alone costs a wake-up per hop, and on this virtual machine waking a blocked process
-/// costs tens of microseconds (an idle vCPU must be woken through the hypervisor): with every
-/// process blocking at once, a leader and 4 followers run at 6 000–9 000 ticks/s. The spin
-/// must outlast a whole tick of the lock-step, since an agent waits from its answer to the next
-/// tick: a spin shorter than the tick ends in a block, the block lengthens the tick, and the
-/// fleet locks into its slow pace. 50 µs was about one tick and left the 4-follower fleet
-/// alternating between ~16 k and ~33 k ticks/s; 200 µs is about four ticks (BENCHMARKS.md).
-///
-/// This is not busy spinning: each turn yields the CPU to whatever else is runnable, and the
-/// spin is bounded, so an idle or stalled fleet sleeps on its listeners after 200 µs. At
-/// wall-clock pace (`fleet run --realtime`) the launcher turns spinning off, since a tick then
-/// lasts a control period and waking costs nothing worth saving.
-pub fn spin_budget() -> Duration {
-    static SPIN: std::sync::OnceLock<Duration> = std::sync::OnceLock::new();
-    *SPIN.get_or_init(|| {
-        let us = std::env::var(SPIN_ENV)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(200u64);
-        Duration::from_micros(us)
-    })
-}
-
-/// Wait until `ready()` holds: spin for [`spin_budget`], then block on `listener` for at most
-/// `timeout`. Returns whether `ready()` held.
-///
-/// IMPORTANT: a wait that succeeds while spinning does not consume the pending notification.
-/// iceoryx2 sends a notification's socket datagram only when the listener has consumed the
-/// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
-/// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
-/// finally blocks is harmless, because data never travels in events.
-pub fn wait_ready(
-    listener: &Listener<Ipc>,
-    timeout: Duration,
-    mut ready: impl FnMut() -> bool,
-) -> Result<bool, BusError> {
-    let spin = spin_budget();
-    if !spin.is_zero() {
-        let t0 = Instant::now();
-        loop {
-            if ready() {
-                return Ok(true);
-            }
-            if t0.elapsed() >= spin {
-                break;
-            }
-            std::thread::yield_now();
-        }
-    }
-    if ready() {
-        return Ok(true);
-    }
-    match listener.timed_wait(|_| {}, timeout) {
-        Ok(_) => {}
-        // IMPORTANT: on Linux a wait blocked on a socket with a timeout returns EINTR when its
-        // process is stopped and continued (SIGSTOP/SIGCONT, signal(7)), though no handler ran;
-        // that is a paused process resuming, not a termination.
-        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-            if termination_requested() {
-                return Err(BusError::Terminated);
-            }
-        }
-        Err(e) => {
-            return Err(BusError::Iceoryx {
-                what: "wait",
-                service: "listener".into(),
-                message: format!("{e:?}"),
-            });
-        }
-    }
-    Ok(ready())
-}
-
 /// Whether SIGINT or SIGTERM reached this process (iceoryx2's handler keeps the last one).
 /// Asked only after an interrupted wait, since asking forgets the signal: the caller must end.
-fn termination_requested() -> bool {
+pub(super) fn termination_requested() -> bool {
     iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
 }
 
@@ -598,20 +520,5 @@ mod tests {
         }
         crate::bus::remove_leftovers(&a);
         crate::bus::remove_leftovers(&b);
-    }
-
-    #[test]
-    fn a_waiter_returns_when_data_is_there_and_times_out_when_not() {
-        let p = prefix("wait");
-        {
-            let bus = Bus::open(&p, "w", 1).unwrap();
-            let ports = bus.ports().unwrap();
-            let listener = Ports::listener(&ports.tick, "tick").unwrap();
-            let t0 = Instant::now();
-            assert!(!wait_ready(&listener, Duration::from_millis(20), || false).unwrap());
-            assert!(t0.elapsed() >= Duration::from_millis(20));
-            assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
-        }
-        crate::bus::remove_leftovers(&p);
     }
 }
