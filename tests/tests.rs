@@ -24,6 +24,9 @@ mod house;
 mod gains;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
+// `fleet plot` figures of ch3/ch4/ch5 fault runs (valid PNG and SVG, the error data equal to the
+// report's) and `fleet batch`'s campaign figure; bad input is exit 2.
+mod plot;
 // Campaigns cut into shards and merged back; the Slurm and Kubernetes examples checked.
 mod shard;
 // Process faults: an agent, the channel, the recorder or the plant dies (scheduled or killed);

@@ -8,6 +8,7 @@ mod bench;
 mod check;
 mod compare;
 pub mod layout;
+mod plot;
 mod procs;
 mod recover;
 mod report;
@@ -46,6 +47,8 @@ enum Command {
     Check(check::Args),
     /// Write a Foxglove layout made for a run: its team, its law, its faults and faded links.
     Layout(layout::Args),
+    /// Write a run's figures (paths, errors, faults, δ, inputs, the law's internals) as PNG and SVG.
+    Plot(plot::Args),
     /// Rewrite the log of a run whose recorder died as a finished, readable MCAP.
     Recover(recover::Args),
     /// A campaign: seeds × `--set` values, each a real fleet run, judged by `[expect]`.
@@ -125,6 +128,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Scenarios(a) => scenarios::execute(a),
         Command::Check(a) => check::execute(a),
         Command::Layout(a) => layout::execute(a),
+        Command::Plot(a) => plot::execute(a),
         Command::Recover(a) => recover::execute(a),
         Command::Batch(a) => batch::execute(a),
         Command::Bench(a) => bench::execute(a),

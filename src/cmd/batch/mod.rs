@@ -18,7 +18,8 @@
 //!
 //! This module parses the arguments and runs the jobs on worker threads; `plan` builds the jobs,
 //! `runner` runs one to its row, `summary` writes `summary.csv` and `aggregate` the
-//! per-combination files and table; `manifest` writes what the directory holds of which
+//! per-combination files and table, `figure` the campaign figure (`campaign.png`, `.svg`);
+//! `manifest` writes what the directory holds of which
 //! campaign. `--shard K/N` runs one part of the campaign (`shard`), into `DIR/shard-K-of-N/`,
 //! and `fleet batch merge` puts the parts back together (`merge`).
 //!
@@ -33,6 +34,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 
 mod aggregate;
+mod figure;
 mod manifest;
 mod merge;
 mod plan;
@@ -71,8 +73,8 @@ pub struct Args {
     /// every run down.
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    /// The campaign's directory: summary.csv, aggregate.csv, aggregate.json, manifest.json,
-    /// rows.json, logs/ (with --shard, under DIR/shard-K-of-N/).
+    /// The campaign's directory: summary.csv, aggregate.csv, aggregate.json, campaign.png and
+    /// .svg, manifest.json, rows.json, logs/ (with --shard, under DIR/shard-K-of-N/).
     #[arg(long, required = true)]
     pub out: Option<PathBuf>,
     /// Run only the K-th (from 0) of N disjoint parts of the campaign's runs, for a cluster's
@@ -275,6 +277,7 @@ pub fn execute(a: Args) -> Result<i32> {
         .collect();
     manifest.done = entries.len();
     write_files(&out, &specs, &combos, &manifest, &entries)?;
+    let figures = figure::write(&out, &specs, &combos, &runs, &rows)?;
     let agg = aggregate(&combos, &runs, &rows);
 
     let done = rows.iter().filter(|r| r.is_some()).count();
@@ -320,10 +323,15 @@ pub fn execute(a: Args) -> Result<i32> {
         }
     }
     println!(
-        "files: {}, {}, {}",
+        "files: {}, {}, {}, {}",
         out.join("summary.csv").display(),
         out.join("aggregate.csv").display(),
-        out.join("aggregate.json").display()
+        out.join("aggregate.json").display(),
+        figures
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if let Some(sig) = signals::received() {
         return Err(ExitWith(

@@ -1,0 +1,738 @@
+//! One set of axes in the figures' style ([`Panel`]): labelled axes with units, a light grid,
+//! inward ticks, a frame on four sides, lines drawn through [`envelope`] (per device pixel
+//! column its first, lowest, highest and last sample, so a 1 kHz series draws as it looks at full
+//! resolution, peaks included, in a few thousand points), markers, reference lines, and a legend
+//! put in the corner where it hides the fewest drawn points.
+
+use std::ops::Range;
+
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::style::{AXIS_DESC, Drawn, GRID, INK, LABEL, Scale, TITLE, tick};
+
+/// The chart a panel draws on.
+pub type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Margins and label areas around a panel's plotting area, figure pixels.
+const MARGIN: f64 = 10.0;
+const MARGIN_RIGHT: f64 = 16.0;
+const X_LABEL_AREA: f64 = 44.0;
+const Y_LABEL_AREA: f64 = 72.0;
+
+/// The plotting area of a `w` × `h` panel without a title, figure pixels (for equal axis
+/// scales).
+pub fn plot_size(w: u32, h: u32) -> (f64, f64) {
+    (
+        f64::from(w) - MARGIN - MARGIN_RIGHT - Y_LABEL_AREA,
+        f64::from(h) - 2.0 * MARGIN - X_LABEL_AREA,
+    )
+}
+
+/// What a panel shows: its ranges and axis descriptions (with units), its title.
+pub struct Axes<'t> {
+    /// x range, in the data's unit.
+    pub x: Range<f64>,
+    /// y range.
+    pub y: Range<f64>,
+    /// The x axis' description, unit in brackets.
+    pub x_desc: &'t str,
+    /// The y axis' description.
+    pub y_desc: &'t str,
+    /// A title above the panel.
+    pub title: Option<&'t str>,
+}
+
+/// A marker's shape.
+#[derive(Debug, Clone, Copy)]
+pub enum Shape {
+    /// An upward triangle (fault onsets).
+    Triangle,
+    /// A diagonal cross (exclusions).
+    Cross,
+    /// An open circle (starts).
+    Circle,
+    /// A filled circle.
+    Dot,
+}
+
+/// How an entry looks in the legend.
+#[derive(Debug, Clone, Copy)]
+enum Swatch {
+    Line {
+        color: RGBColor,
+        width: f64,
+        dashed: bool,
+    },
+    Marker {
+        shape: Shape,
+        color: RGBColor,
+    },
+}
+
+/// A series' data reduced for drawing: split at every non-finite sample (a gap, not a jump to
+/// zero), each piece reduced to at most four samples per `columns`-th of `x` (its first,
+/// lowest, highest and last, in time order). Pieces with fewer samples than that are kept whole.
+pub fn envelope(points: &[(f64, f64)], x: &Range<f64>, columns: u32) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut piece: Vec<(f64, f64)> = Vec::new();
+    for &(t, y) in points {
+        if t.is_finite() && y.is_finite() {
+            piece.push((t, y));
+        } else if !piece.is_empty() {
+            pieces.push(std::mem::take(&mut piece));
+        }
+    }
+    if !piece.is_empty() {
+        pieces.push(piece);
+    }
+    let columns = columns.max(1) as usize;
+    let width = (x.end - x.start).max(f64::MIN_POSITIVE);
+    pieces
+        .into_iter()
+        .map(|p| {
+            if p.len() <= 4 * columns {
+                return p;
+            }
+            let column = |t: f64| (((t - x.start) / width) * columns as f64).floor() as i64;
+            let mut out = Vec::with_capacity(4 * columns);
+            let mut i = 0;
+            while i < p.len() {
+                let c = column(p[i].0);
+                let mut j = i;
+                let (mut lo, mut hi) = (i, i);
+                while j < p.len() && column(p[j].0) == c {
+                    if p[j].1 < p[lo].1 {
+                        lo = j;
+                    }
+                    if p[j].1 > p[hi].1 {
+                        hi = j;
+                    }
+                    j += 1;
+                }
+                let mut keep = [i, lo, hi, j - 1];
+                keep.sort_unstable();
+                let mut last = usize::MAX;
+                for k in keep {
+                    if k != last {
+                        out.push(p[k]);
+                        last = k;
+                    }
+                }
+                i = j;
+            }
+            out
+        })
+        .collect()
+}
+
+/// A range around `values` (finite ones), padded by `pad` of its width on each side; a single
+/// value or none gets a unit-wide range.
+pub fn range_of(values: impl IntoIterator<Item = f64>, pad: f64) -> Range<f64> {
+    let (lo, hi) = values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        return -1.0..1.0;
+    }
+    let w = hi - lo;
+    if w <= 1e-12 * lo.abs().max(1.0) {
+        let half = (lo.abs() * 0.1).max(0.5);
+        return lo - half..hi + half;
+    }
+    lo - pad * w..hi + pad * w
+}
+
+/// A set of axes being drawn on.
+pub struct Panel<'a, DB: DrawingBackend> {
+    chart: Chart<'a, DB>,
+    s: Scale,
+    legend: Vec<(Swatch, String)>,
+    /// Every drawn point, pixels relative to the plotting area (where a legend would hide data).
+    obstacles: Vec<(i32, i32)>,
+}
+
+/// The step between the ticks plotters draws on `range` with at most `n` labels.
+fn step_of(range: &Range<f64>, n: usize) -> f64 {
+    let kp = RangedCoordf64::from(range.clone()).key_points(n);
+    kp.windows(2)
+        .map(|w| w[1] - w[0])
+        .next()
+        .unwrap_or(range.end - range.start)
+}
+
+impl<'a, DB: DrawingBackend> Panel<'a, DB> {
+    /// Axes on `area`: the grid, the ticks and the axis descriptions, drawn.
+    pub fn new(
+        area: &'a DrawingArea<DB, Shift>,
+        s: Scale,
+        ax: &Axes<'_>,
+    ) -> Result<Self, DrawingAreaErrorKind<DB::ErrorType>> {
+        Self::build(area, s, ax, None)
+    }
+
+    /// Axes whose x is categories: `labels[i]` under x = i, the range −0.5 … n − 0.5.
+    pub fn categorical(
+        area: &'a DrawingArea<DB, Shift>,
+        s: Scale,
+        ax: &Axes<'_>,
+        labels: &[String],
+    ) -> Result<Self, DrawingAreaErrorKind<DB::ErrorType>> {
+        let ax = Axes {
+            x: -0.5..labels.len() as f64 - 0.5,
+            y: ax.y.clone(),
+            x_desc: ax.x_desc,
+            y_desc: ax.y_desc,
+            title: ax.title,
+        };
+        Self::build(area, s, &ax, Some(labels))
+    }
+
+    fn build(
+        area: &'a DrawingArea<DB, Shift>,
+        s: Scale,
+        ax: &Axes<'_>,
+        categories: Option<&[String]>,
+    ) -> Result<Self, DrawingAreaErrorKind<DB::ErrorType>> {
+        const X_LABELS: usize = 9;
+        const Y_LABELS: usize = 6;
+        let mut builder = ChartBuilder::on(area);
+        builder
+            .margin_top(s.px(MARGIN))
+            .margin_bottom(s.px(MARGIN))
+            .margin_left(s.px(MARGIN))
+            .margin_right(s.px(MARGIN_RIGHT))
+            .x_label_area_size(s.px(X_LABEL_AREA))
+            .y_label_area_size(s.px(Y_LABEL_AREA));
+        if let Some(title) = ax.title {
+            builder.caption(title, s.font(TITLE));
+        }
+        let mut chart = builder.build_cartesian_2d(ax.x.clone(), ax.y.clone())?;
+        let (dx, dy) = (step_of(&ax.x, X_LABELS), step_of(&ax.y, Y_LABELS));
+        let fx = move |x: &f64| match categories {
+            Some(labels) if (x - x.round()).abs() < 1e-6 && *x >= -0.1 => {
+                labels.get(x.round() as usize).cloned().unwrap_or_default()
+            }
+            Some(_) => String::new(),
+            None => tick(*x, dx),
+        };
+        let fy = move |y: &f64| tick(*y, dy);
+        chart
+            .configure_mesh()
+            .bold_line_style(GRID.stroke_width(s.stroke(1.0)))
+            .light_line_style(TRANSPARENT)
+            .axis_style(BLACK.stroke_width(s.stroke(1.0)))
+            .x_labels(categories.map_or(X_LABELS, |c| c.len().max(1)))
+            .y_labels(Y_LABELS)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .label_style(s.font(LABEL))
+            .axis_desc_style(s.font(AXIS_DESC))
+            .x_desc(ax.x_desc)
+            .y_desc(ax.y_desc)
+            .set_all_tick_mark_size(s.px(4.0))
+            .draw()?;
+        Ok(Self {
+            chart,
+            s,
+            legend: Vec::new(),
+            obstacles: Vec::new(),
+        })
+    }
+
+    /// The plotting area's width, device pixels.
+    pub fn columns(&self) -> u32 {
+        self.chart.plotting_area().dim_in_pixel().0
+    }
+
+    /// The chart, for what the panel has no method for.
+    pub fn chart(&mut self) -> &mut Chart<'a, DB> {
+        &mut self.chart
+    }
+
+    /// `p` (data) in pixels of the plotting area, from its top left, unrounded and unclamped.
+    fn to_px(&self, p: (f64, f64)) -> (f64, f64) {
+        let (x, y) = (self.chart.x_range(), self.chart.y_range());
+        let (w, h) = self.chart.plotting_area().dim_in_pixel();
+        (
+            (p.0 - x.start) / (x.end - x.start) * f64::from(w.saturating_sub(1)),
+            (y.end - p.1) / (y.end - y.start) * f64::from(h.saturating_sub(1)),
+        )
+    }
+
+    /// Remember drawn pixels as places a legend should not cover (one every few pixels).
+    fn obstruct(&mut self, px: &[(f64, f64)]) {
+        let step = f64::from(self.s.px(6.0).max(1));
+        for w in px.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let n = ((b.0 - a.0).hypot(b.1 - a.1) / step)
+                .ceil()
+                .clamp(1.0, 400.0) as usize;
+            for k in 0..n {
+                let f = k as f64 / n as f64;
+                self.obstacles.push((
+                    (a.0 + (b.0 - a.0) * f) as i32,
+                    (a.1 + (b.1 - a.1) * f) as i32,
+                ));
+            }
+        }
+        self.obstacles
+            .extend(px.last().map(|&(x, y)| (x as i32, y as i32)));
+    }
+
+    /// Draw a polyline given in plotting-area pixels: clipped to the area, dashed or solid.
+    fn polyline(&mut self, px: &[(f64, f64)], style: ShapeStyle, dashed: bool) -> Drawn<DB> {
+        let (w, h) = self.chart.plotting_area().dim_in_pixel();
+        let (w, h) = (
+            f64::from(w.saturating_sub(1)),
+            f64::from(h.saturating_sub(1)),
+        );
+        let area = self.chart.plotting_area().strip_coord_spec();
+        for run in clip(px, w, h) {
+            let runs = if dashed {
+                dash(&run, f64::from(self.s.px(6.0)), f64::from(self.s.px(4.0)))
+            } else {
+                vec![run]
+            };
+            for r in runs {
+                // IMPORTANT: no zero-length segment reaches plotters (its raster backend draws
+                // a wide one as a spike), hence the rounding first, then the dedup.
+                let mut pts: Vec<(i32, i32)> = r
+                    .iter()
+                    .map(|p| (p.0.round() as i32, p.1.round() as i32))
+                    .collect();
+                pts.dedup();
+                for part in unfold(&pts) {
+                    if part.len() > 1 {
+                        area.draw(&PathElement::new(part.to_vec(), style))?;
+                    }
+                }
+                self.obstruct(&r);
+            }
+        }
+        Ok(())
+    }
+
+    /// A line through `points` (reduced by [`envelope`], gaps at non-finite samples, clipped to
+    /// the axes), `width` figure pixels wide, dashed or solid; in the legend as `label`.
+    pub fn line(
+        &mut self,
+        points: &[(f64, f64)],
+        color: RGBColor,
+        width: f64,
+        dashed: bool,
+        label: Option<String>,
+    ) -> Drawn<DB> {
+        let x = self.chart.x_range();
+        let style = color.stroke_width(self.s.stroke(width));
+        for piece in envelope(points, &x, self.columns()) {
+            let px: Vec<(f64, f64)> = piece.iter().map(|&p| self.to_px(p)).collect();
+            self.polyline(&px, style, dashed)?;
+        }
+        if let Some(label) = label {
+            self.legend.push((
+                Swatch::Line {
+                    color,
+                    width,
+                    dashed,
+                },
+                label,
+            ));
+        }
+        Ok(())
+    }
+
+    /// Markers at `points` (those inside the axes); in the legend as `label`.
+    pub fn markers(
+        &mut self,
+        points: &[(f64, f64)],
+        shape: Shape,
+        color: RGBColor,
+        label: Option<String>,
+    ) -> Drawn<DB> {
+        let (w, h) = self.chart.plotting_area().dim_in_pixel();
+        let area = self.chart.plotting_area().strip_coord_spec();
+        for &p in points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            let (x, y) = self.to_px(p);
+            if x < 0.0 || y < 0.0 || x > f64::from(w) || y > f64::from(h) {
+                continue;
+            }
+            let at = (x.round() as i32, y.round() as i32);
+            draw_marker(&area, at, shape, color, self.s)?;
+            let r = self.s.px(5.0);
+            self.obstacles
+                .extend([at, (at.0 - r, at.1 - r), (at.0 + r, at.1 + r)]);
+        }
+        if let Some(label) = label {
+            self.legend.push((Swatch::Marker { shape, color }, label));
+        }
+        Ok(())
+    }
+
+    /// A vertical line at x = `x` across the panel, with `text` beside its top.
+    pub fn vline(
+        &mut self,
+        x: f64,
+        color: RGBColor,
+        dashed: bool,
+        text: Option<&str>,
+    ) -> Drawn<DB> {
+        let y = self.chart.y_range();
+        let style = color.stroke_width(self.s.stroke(1.0));
+        let px = [self.to_px((x, y.start)), self.to_px((x, y.end))];
+        self.polyline(&px, style, dashed)?;
+        if let Some(text) = text {
+            let font = self
+                .s
+                .font(LABEL)
+                .color(&INK)
+                .pos(Pos::new(HPos::Left, VPos::Top));
+            let area = self.chart.plotting_area().strip_coord_spec();
+            let at = (px[0].0 as i32 + self.s.px(4.0), self.s.px(4.0));
+            let (tw, th) = area.estimate_text_size(text, &font)?;
+            area.draw(&Text::new(text.to_string(), at, font))?;
+            let step = self.s.px(4.0).max(1) as usize;
+            for dx in (0..tw as i32).step_by(step) {
+                for dy in (0..th as i32).step_by(step) {
+                    self.obstacles.push((at.0 + dx, at.1 + dy));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A horizontal line at y = `y` across the panel; in the legend as `label`.
+    pub fn hline(
+        &mut self,
+        y: f64,
+        color: RGBColor,
+        dashed: bool,
+        label: Option<String>,
+    ) -> Drawn<DB> {
+        let x = self.chart.x_range();
+        self.line(&[(x.start, y), (x.end, y)], color, 1.0, dashed, label)
+    }
+
+    /// The frame on four sides and the legend; the panel is done.
+    pub fn finish(self) -> Drawn<DB> {
+        let (x, y) = (self.chart.x_range(), self.chart.y_range());
+        let frame = BLACK.stroke_width(self.s.stroke(1.0));
+        self.chart
+            .plotting_area()
+            .draw(&Rectangle::new([(x.start, y.start), (x.end, y.end)], frame))?;
+        if self.legend.is_empty() {
+            return Ok(());
+        }
+        draw_legend(
+            &self.chart.plotting_area().strip_coord_spec(),
+            &self.legend,
+            &self.obstacles,
+            self.s,
+        )
+    }
+}
+
+/// The part of the segment a → b inside [0, w] × [0, h] (Liang–Barsky).
+fn clip_segment(a: (f64, f64), b: (f64, f64), w: f64, h: f64) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+    for (p, q) in [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 > t1 {
+        return None;
+    }
+    let at = |t: f64| {
+        if t == 0.0 {
+            a
+        } else if t == 1.0 {
+            b
+        } else {
+            (a.0 + t * dx, a.1 + t * dy)
+        }
+    };
+    Some((at(t0), at(t1)))
+}
+
+/// The runs of a polyline that lie inside [0, w] × [0, h].
+fn clip(points: &[(f64, f64)], w: f64, h: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    let mut run: Vec<(f64, f64)> = Vec::new();
+    for s in points.windows(2) {
+        match clip_segment(s[0], s[1], w, h) {
+            Some((p, q)) => {
+                if run.last() != Some(&p) {
+                    if run.len() > 1 {
+                        runs.push(std::mem::take(&mut run));
+                    }
+                    run.clear();
+                    run.push(p);
+                }
+                run.push(q);
+            }
+            None => {
+                if run.len() > 1 {
+                    runs.push(std::mem::take(&mut run));
+                }
+                run.clear();
+            }
+        }
+    }
+    if run.len() > 1 {
+        runs.push(run);
+    }
+    runs
+}
+
+/// A polyline cut at every turn sharper than a right angle. IMPORTANT: plotters' raster
+/// backend joins wide lines with unlimited miters, so the zigzag of a noisy series' envelope
+/// (down, up, down within one pixel column) would draw spikes hundreds of pixels long.
+fn unfold(points: &[(i32, i32)]) -> Vec<&[(i32, i32)]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..points.len().saturating_sub(1) {
+        let (a, b, c) = (points[i - 1], points[i], points[i + 1]);
+        let dot = i64::from(b.0 - a.0) * i64::from(c.0 - b.0)
+            + i64::from(b.1 - a.1) * i64::from(c.1 - b.1);
+        if dot < 0 {
+            out.push(&points[start..=i]);
+            start = i;
+        }
+    }
+    if points.len() > start + 1 {
+        out.push(&points[start..]);
+    }
+    out
+}
+
+/// A polyline cut into dashes `on` pixels long, `off` apart, the pattern running on across
+/// its vertices.
+fn dash(points: &[(f64, f64)], on: f64, off: f64) -> Vec<Vec<(f64, f64)>> {
+    let (on, off) = (on.max(1.0), off.max(1.0));
+    let mut out = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    let (mut drawing, mut left) = (true, on);
+    if let Some(&p) = points.first() {
+        cur.push(p);
+    }
+    for s in points.windows(2) {
+        let (mut a, b) = (s[0], s[1]);
+        let mut len = (b.0 - a.0).hypot(b.1 - a.1);
+        while len > left {
+            let f = left / len;
+            let m = (a.0 + (b.0 - a.0) * f, a.1 + (b.1 - a.1) * f);
+            if drawing {
+                cur.push(m);
+                out.push(std::mem::take(&mut cur));
+            } else {
+                cur = vec![m];
+            }
+            drawing = !drawing;
+            len -= left;
+            left = if drawing { on } else { off };
+            a = m;
+        }
+        left -= len;
+        if drawing {
+            cur.push(b);
+        }
+    }
+    if drawing && cur.len() > 1 {
+        out.push(cur);
+    }
+    out
+}
+
+/// Draw a marker centred at `at` (pixels of `area`).
+fn draw_marker<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    at: (i32, i32),
+    shape: Shape,
+    color: RGBColor,
+    s: Scale,
+) -> Drawn<DB> {
+    let r = s.px(5.0);
+    let stroke = color.stroke_width(s.stroke(1.6));
+    match shape {
+        Shape::Triangle => {
+            let pts = vec![
+                (at.0, at.1 - r),
+                (at.0 - r, at.1 + r * 7 / 10),
+                (at.0 + r, at.1 + r * 7 / 10),
+            ];
+            area.draw(&Polygon::new(pts.clone(), color.filled()))?;
+            let mut closed = pts;
+            closed.push(closed[0]);
+            area.draw(&PathElement::new(closed, BLACK.stroke_width(s.stroke(0.6))))
+        }
+        Shape::Cross => {
+            area.draw(&PathElement::new(
+                vec![(at.0 - r, at.1 - r), (at.0 + r, at.1 + r)],
+                stroke,
+            ))?;
+            area.draw(&PathElement::new(
+                vec![(at.0 - r, at.1 + r), (at.0 + r, at.1 - r)],
+                stroke,
+            ))
+        }
+        Shape::Circle => area.draw(&Circle::new(at, r * 4 / 5, stroke)),
+        Shape::Dot => area.draw(&Circle::new(at, r * 3 / 5, color.filled())),
+    }
+}
+
+/// The legend: a white box with a thin frame, one row per entry, in the corner of `area` that
+/// covers the fewest `obstacles` (upper right first on a tie).
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(Swatch, String)],
+    obstacles: &[(i32, i32)],
+    s: Scale,
+) -> Drawn<DB> {
+    let font = s.font(LABEL).pos(Pos::new(HPos::Left, VPos::Center));
+    let mut text_w = 0;
+    for (_, label) in entries {
+        let (w, _) = area.estimate_text_size(label, &font)?;
+        text_w = text_w.max(w as i32);
+    }
+    let (swatch_w, pad, row) = (s.px(26.0), s.px(6.0), s.px(LABEL * 1.45));
+    let w = pad + swatch_w + pad + text_w + pad;
+    let h = pad + row * entries.len() as i32 + pad / 2;
+    let (aw, ah) = area.dim_in_pixel();
+    let (aw, ah) = (aw as i32, ah as i32);
+    let inset = s.px(6.0);
+    let corners = [
+        (aw - w - inset, inset),
+        (inset, inset),
+        (aw - w - inset, ah - h - inset),
+        (inset, ah - h - inset),
+        ((aw - w) / 2, inset),
+        ((aw - w) / 2, ah - h - inset),
+    ];
+    let covered = |(x0, y0): (i32, i32)| {
+        obstacles
+            .iter()
+            .filter(|(x, y)| *x >= x0 && *x <= x0 + w && *y >= y0 && *y <= y0 + h)
+            .count()
+    };
+    let (x0, y0) = corners
+        .iter()
+        .copied()
+        .min_by_key(|&c| covered(c))
+        .unwrap_or(corners[0]);
+    area.draw(&Rectangle::new(
+        [(x0, y0), (x0 + w, y0 + h)],
+        WHITE.filled(),
+    ))?;
+    area.draw(&Rectangle::new(
+        [(x0, y0), (x0 + w, y0 + h)],
+        RGBColor(120, 120, 120).stroke_width(s.stroke(0.8)),
+    ))?;
+    for (i, (swatch, label)) in entries.iter().enumerate() {
+        let cy = y0 + pad + row * i as i32 + row / 2;
+        let sx = x0 + pad;
+        match *swatch {
+            Swatch::Line {
+                color,
+                width,
+                dashed,
+            } => {
+                let style = color.stroke_width(s.stroke(width));
+                if dashed {
+                    let d = swatch_w / 3;
+                    area.draw(&PathElement::new(vec![(sx, cy), (sx + d, cy)], style))?;
+                    area.draw(&PathElement::new(
+                        vec![(sx + 2 * d, cy), (sx + swatch_w, cy)],
+                        style,
+                    ))?;
+                } else {
+                    area.draw(&PathElement::new(
+                        vec![(sx, cy), (sx + swatch_w, cy)],
+                        style,
+                    ))?;
+                }
+            }
+            Swatch::Marker { shape, color } => {
+                draw_marker(area, (sx + swatch_w / 2, cy), shape, color, s)?;
+            }
+        }
+        area.draw(&Text::new(
+            label.clone(),
+            (sx + swatch_w + pad, cy),
+            font.clone(),
+        ))?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{clip, dash, envelope, range_of, unfold};
+
+    #[test]
+    fn polylines_unfold_at_reversals() {
+        let zigzag = [(0, 0), (1, 0), (1, 5), (1, -5), (2, 0)];
+        let parts = unfold(&zigzag);
+        assert_eq!(parts.len(), 2, "{parts:?}");
+        assert_eq!(parts[0], &zigzag[..3]);
+        assert_eq!(parts[1], &zigzag[2..]);
+    }
+
+    #[test]
+    fn clipping_keeps_the_inside_and_dashes_alternate() {
+        let runs = clip(&[(-10.0, 5.0), (10.0, 5.0), (30.0, 5.0)], 20.0, 10.0);
+        assert_eq!(runs, vec![vec![(0.0, 5.0), (10.0, 5.0), (20.0, 5.0)]]);
+        assert!(clip(&[(0.0, 20.0), (10.0, 30.0)], 20.0, 10.0).is_empty());
+        let d = dash(&[(0.0, 0.0), (5.0, 0.0), (20.0, 0.0)], 6.0, 4.0);
+        assert_eq!(
+            d,
+            vec![
+                vec![(0.0, 0.0), (5.0, 0.0), (6.0, 0.0)],
+                vec![(10.0, 0.0), (16.0, 0.0)]
+            ]
+        );
+    }
+
+    #[test]
+    fn the_envelope_keeps_every_column_extreme_and_splits_at_gaps() {
+        let pts: Vec<(f64, f64)> = (0..10_000)
+            .map(|i| {
+                let t = i as f64 * 1e-3;
+                (t, if i == 5_001 { 7.0 } else { (t * 3.0).sin() })
+            })
+            .collect();
+        let e = envelope(&pts, &(0.0..10.0), 100);
+        assert_eq!(e.len(), 1);
+        assert!(e[0].len() <= 400, "{}", e[0].len());
+        assert!(e[0].contains(&(5.001, 7.0)), "the peak survives");
+        assert_eq!(e[0].first(), pts.first());
+        assert_eq!(e[0].last(), pts.last());
+        let gappy = [(0.0, 1.0), (1.0, f64::NAN), (2.0, 2.0), (3.0, 3.0)];
+        assert_eq!(
+            envelope(&gappy, &(0.0..3.0), 10),
+            vec![vec![(0.0, 1.0)], vec![(2.0, 2.0), (3.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn ranges_pad_and_survive_constants() {
+        assert_eq!(range_of([0.0, 10.0], 0.1), -1.0..11.0);
+        assert_eq!(range_of([2.0, 2.0], 0.1), 1.5..2.5);
+        assert_eq!(range_of([f64::NAN], 0.1), -1.0..1.0);
+    }
+}
