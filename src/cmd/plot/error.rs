@@ -119,7 +119,8 @@ impl Errors {
         let zoom = from > self.t.start;
         // The window the report covers in mm: its errors are small.
         let unit = if zoom { 1e3 } else { 1.0 };
-        let hi = top(&self.followers, from).max(1e-4) * 1.1 * unit;
+        // Headroom for the legend above the data.
+        let hi = top(&self.followers, from).max(1e-4) * 1.35 * unit;
         let mut p = Panel::new(
             area,
             s,

@@ -13,7 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::panel::{Axes, Panel, range_of};
-use super::style::{Drawn, FAULT, Figure, INK, Scale, save};
+use super::style::{Drawn, FAULT, Figure, INK, Scale, light, save};
 use super::{Outcome, Run};
 
 const WIDTH: u32 = 720;
@@ -133,19 +133,21 @@ impl Figure for Faults {
             for &t in &c.onsets {
                 p.vline(t, FAULT, false, Some("onset"))?;
             }
+            // The injected fault under the estimate: a multiplicative fault follows the
+            // command's chatter, a band that would hide the estimate.
+            p.line(
+                &c.injected,
+                light(INK, 0.5),
+                1.0,
+                false,
+                Some("injected τ − τ_N".into()),
+            )?;
             p.line(
                 &c.estimate,
                 c.color,
                 1.4,
                 false,
                 Some("estimate (diagnostics)".into()),
-            )?;
-            p.line(
-                &c.injected,
-                INK,
-                1.0,
-                false,
-                Some("injected τ − τ_N".into()),
             )?;
             p.finish()?;
         }

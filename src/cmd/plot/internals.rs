@@ -1,5 +1,5 @@
-//! `internals`: the followers' law's internals against time, one panel per plot its Foxglove
-//! layout shows (the log's `laws` metadata, from `agents::catalog`: DFTFC health and residual r,
+//! `internals`: the followers' law's internals against time, one panel per series of each plot its
+//! Foxglove layout shows (the log's `laws` metadata, from `agents::catalog`: DFTFC health and residual r,
 //! FTCC sliding surfaces s, AFTCC s and adaptive gains σ, the formation law's consensus error),
 //! each series per follower, read from `/agents/<id>/diagnostics` under the names the recorder
 //! gave them ([`recorder::topics::diag_keys`]).
@@ -9,14 +9,15 @@ use std::path::Path;
 use plant::bus::parse_vehicle;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use recorder::laws::InternalsPlot;
 
-use super::panel::{Axes, Panel, range_of};
-use super::style::{Drawn, Figure, Scale, light, save};
+use super::panel::{Axes, Panel, legend_strip, range_of};
+use super::style::{Drawn, Figure, Scale, save};
 use super::{Outcome, Run};
 
 const WIDTH: u32 = 720;
-const PANEL_HEIGHT: u32 = 280;
+/// The legend's strip beside the axes (noisy series leave no corner free).
+const LEGEND: u32 = 110;
+const PANEL_HEIGHT: u32 = 240;
 
 struct Series {
     label: String,
@@ -35,23 +36,15 @@ struct Internals {
     plots: Vec<Plot>,
 }
 
-/// The y axis' description: the series' symbols (`σ drive`, `σ steering` → `σ`), with the unit
-/// when the title ends in one (`Consensus error c [m]`).
-fn y_desc(p: &InternalsPlot) -> String {
-    let mut symbols: Vec<&str> = Vec::new();
-    for (_, label) in &p.series {
-        let first = label.split_whitespace().next().unwrap_or(label);
-        if !symbols.contains(&first) {
-            symbols.push(first);
-        }
-    }
-    let unit = p
-        .title
+/// The y axis' description: the series' label (`σ drive`), with the unit when the plot's title
+/// ends in one (`Consensus error c [m]`).
+fn y_desc(label: &str, title: &str) -> String {
+    let unit = title
         .rfind('[')
-        .filter(|_| p.title.ends_with(']'))
-        .map(|i| format!(" {}", &p.title[i..]))
+        .filter(|_| title.ends_with(']'))
+        .map(|i| format!(" {}", &title[i..]))
         .unwrap_or_default();
-    format!("{}{unit}", symbols.join(", "))
+    format!("{label}{unit}")
 }
 
 pub(super) fn write(run: &Run, dir: &Path) -> anyhow::Result<Outcome> {
@@ -78,15 +71,17 @@ pub(super) fn write(run: &Run, dir: &Path) -> anyhow::Result<Outcome> {
             .filter(|f| parse_vehicle(f).and_then(|id| laws.law_of(id)) == Some(law))
             .collect();
         for p in laws.plots(law) {
-            let mut series = Vec::new();
-            for vehicle in &mine {
-                let Some(rows) = run.log.diagnostics.get(*vehicle) else {
-                    continue;
-                };
-                for (k, (field, label)) in p.series.iter().enumerate() {
-                    let key = match field.strip_prefix("diag.") {
-                        Some(d) => diag_names.iter().position(|n| n == d).map(|i| &keys[i]),
-                        None => None,
+            // One panel per series of the layout's plot (drive and steering apart: each has
+            // its own scale), each car in its colour.
+            for (field, label) in &p.series {
+                let key = field
+                    .strip_prefix("diag.")
+                    .and_then(|d| diag_names.iter().position(|n| n == d))
+                    .map(|i| &keys[i]);
+                let mut series = Vec::new();
+                for vehicle in &mine {
+                    let Some(rows) = run.log.diagnostics.get(*vehicle) else {
+                        continue;
                     };
                     let points = rows
                         .iter()
@@ -99,23 +94,25 @@ pub(super) fn write(run: &Run, dir: &Path) -> anyhow::Result<Outcome> {
                             (r.data.t, v)
                         })
                         .collect();
-                    let base = run.color(vehicle);
                     series.push(Series {
-                        label: format!("{label}, car {vehicle}"),
-                        color: if k == 0 { base } else { light(base, 0.5) },
+                        label: format!("car {vehicle}"),
+                        color: run.color(vehicle),
                         points,
                     });
                 }
+                let mut title = p.title.clone();
+                if p.series.len() > 1 {
+                    title = format!("{title}: {label}");
+                }
+                if names.len() > 1 {
+                    title = format!("{title} ({law})");
+                }
+                plots.push(Plot {
+                    title,
+                    y_desc: y_desc(label, &p.title),
+                    series,
+                });
             }
-            plots.push(Plot {
-                title: if names.len() > 1 {
-                    format!("{} ({law})", p.title)
-                } else {
-                    p.title.clone()
-                },
-                y_desc: y_desc(p),
-                series,
-            });
         }
     }
     plots.retain(|p| !p.series.is_empty());
@@ -134,7 +131,7 @@ pub(super) fn write(run: &Run, dir: &Path) -> anyhow::Result<Outcome> {
 
 impl Figure for Internals {
     fn size(&self) -> (u32, u32) {
-        (WIDTH, PANEL_HEIGHT * self.plots.len() as u32)
+        (WIDTH + LEGEND, PANEL_HEIGHT * self.plots.len() as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, s: Scale) -> Drawn<DB> {
@@ -152,8 +149,9 @@ impl Figure for Internals {
                     .flat_map(|s| s.points.iter().map(|p| p.1)),
                 0.08,
             );
+            let (axes, strip) = legend_strip(area, s, f64::from(LEGEND));
             let mut p = Panel::new(
-                area,
+                &axes,
                 s,
                 &Axes {
                     x: self.t.clone(),
@@ -172,7 +170,7 @@ impl Figure for Internals {
                     Some(series.label.clone()),
                 )?;
             }
-            p.finish()?;
+            p.finish_beside(&strip)?;
         }
         Ok(())
     }

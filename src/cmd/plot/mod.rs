@@ -138,6 +138,14 @@ fn load(path: &Path) -> Result<Run> {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
             (a.min(t), b.max(t))
         });
+    // A whole run's last tick is one period short of its duration: the axes end on the
+    // duration, so that its tick is labelled.
+    let (d, period) = (log.run.duration_s, log.run.control_period_s);
+    let t1 = if t1 < d && t1 >= d - 2.0 * period {
+        d
+    } else {
+        t1
+    };
     let t = if t1 > t0 { t0..t1 } else { t0..t0 + 1.0 };
     let report = Report::from_log(&log);
     Ok(Run {

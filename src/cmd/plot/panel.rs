@@ -13,6 +13,9 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::style::{AXIS_DESC, Drawn, GRID, INK, LABEL, Scale, TITLE, tick};
 
+/// Segments per drawn piece of a line (see [`Panel::polyline`]).
+const PIECE: usize = 12;
+
 /// The chart a panel draws on.
 pub type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -293,7 +296,15 @@ impl<'a, DB: DrawingBackend> Panel<'a, DB> {
             f64::from(h.saturating_sub(1)),
         );
         let area = self.chart.plotting_area().strip_coord_spec();
-        for run in clip(px, w, h) {
+        let px = simplify(px, 1.5 * self.s.0);
+        // IMPORTANT: plotters fills a wide line as a polygon whose corners it truncates to
+        // whole pixels; two pixels wide, a steep line comes out dotted. Three it is.
+        let style = if style.stroke_width == 2 {
+            style.stroke_width(3)
+        } else {
+            style
+        };
+        for run in clip(&px, w, h) {
             let runs = if dashed {
                 dash(&run, f64::from(self.s.px(6.0)), f64::from(self.s.px(4.0)))
             } else {
@@ -307,9 +318,13 @@ impl<'a, DB: DrawingBackend> Panel<'a, DB> {
                     .map(|p| (p.0.round() as i32, p.1.round() as i32))
                     .collect();
                 pts.dedup();
+                // IMPORTANT: plotters fills a wide line as one polygon, even-odd: where a long
+                // line crosses itself (a path driven twice) it leaves holes. Short pieces
+                // never cross themselves.
                 for part in unfold(&pts) {
-                    if part.len() > 1 {
-                        area.draw(&PathElement::new(part.to_vec(), style))?;
+                    for k in (0..part.len().saturating_sub(1)).step_by(PIECE) {
+                        let piece = &part[k..(k + PIECE + 1).min(part.len())];
+                        area.draw(&PathElement::new(piece.to_vec(), style))?;
                     }
                 }
                 self.obstruct(&r);
@@ -431,10 +446,52 @@ impl<'a, DB: DrawingBackend> Panel<'a, DB> {
         draw_legend(
             &self.chart.plotting_area().strip_coord_spec(),
             &self.legend,
-            &self.obstacles,
+            Placement::Inside(&self.obstacles),
             self.s,
         )
     }
+
+    /// The frame, and the legend in `strip` (beside the axes, from [`legend_strip`]), level
+    /// with the plotting area's top: for a panel whose data fill every corner.
+    pub fn finish_beside(self, strip: &DrawingArea<DB, Shift>) -> Drawn<DB> {
+        let (x, y) = (self.chart.x_range(), self.chart.y_range());
+        let frame = BLACK.stroke_width(self.s.stroke(1.0));
+        self.chart
+            .plotting_area()
+            .draw(&Rectangle::new([(x.start, y.start), (x.end, y.end)], frame))?;
+        let top = self.chart.plotting_area().get_base_pixel().1 - strip.get_base_pixel().1;
+        draw_legend(strip, &self.legend, Placement::At(0, top), self.s)
+    }
+}
+
+/// `area` cut into the axes' part and a strip `width` figure pixels wide on its right for a
+/// legend ([`Panel::finish_beside`]).
+pub fn legend_strip<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    s: Scale,
+    width: f64,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let w = area.dim_in_pixel().0 as i32;
+    area.split_horizontally(w - s.px(width))
+}
+
+/// Where a legend goes: the corner of the axes that hides the fewest drawn pixels, or a place.
+enum Placement<'o> {
+    Inside(&'o [(i32, i32)]),
+    At(i32, i32),
+}
+
+/// Points of a polyline closer than `d` to the last kept one left out (the first and last
+/// kept): what rounding to whole pixels would turn into a staircase of tiny segments.
+fn simplify(points: &[(f64, f64)], d: f64) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(points.len());
+    for (i, &p) in points.iter().enumerate() {
+        match out.last() {
+            Some(&q) if i + 1 < points.len() && (p.0 - q.0).hypot(p.1 - q.1) < d => {}
+            _ => out.push(p),
+        }
+    }
+    out
 }
 
 /// The part of the segment a → b inside [0, w] × [0, h] (Liang–Barsky).
@@ -601,7 +658,7 @@ fn draw_marker<DB: DrawingBackend>(
 fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     entries: &[(Swatch, String)],
-    obstacles: &[(i32, i32)],
+    placement: Placement<'_>,
     s: Scale,
 ) -> Drawn<DB> {
     let font = s.font(LABEL).pos(Pos::new(HPos::Left, VPos::Center));
@@ -624,17 +681,24 @@ fn draw_legend<DB: DrawingBackend>(
         ((aw - w) / 2, inset),
         ((aw - w) / 2, ah - h - inset),
     ];
+    let obstacles = match placement {
+        Placement::Inside(o) => o,
+        Placement::At(..) => &[],
+    };
     let covered = |(x0, y0): (i32, i32)| {
         obstacles
             .iter()
             .filter(|(x, y)| *x >= x0 && *x <= x0 + w && *y >= y0 && *y <= y0 + h)
             .count()
     };
-    let (x0, y0) = corners
-        .iter()
-        .copied()
-        .min_by_key(|&c| covered(c))
-        .unwrap_or(corners[0]);
+    let (x0, y0) = match placement {
+        Placement::At(x, y) => (x, y),
+        Placement::Inside(_) => corners
+            .iter()
+            .copied()
+            .min_by_key(|&c| covered(c))
+            .unwrap_or(corners[0]),
+    };
     area.draw(&Rectangle::new(
         [(x0, y0), (x0 + w, y0 + h)],
         WHITE.filled(),

@@ -8,7 +8,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::panel::{Axes, Panel, Shape, plot_size, range_of};
+use super::panel::{Axes, Panel, Shape, legend_strip, plot_size, range_of};
 use super::style::{Drawn, EXCLUDED, FAULT, Figure, INK, Scale, light, save};
 use super::{Outcome, Run};
 
@@ -16,8 +16,10 @@ use super::{Outcome, Run};
 /// resolves, and a dashed line needs segments longer than a pixel.
 const MAX_POINTS: usize = 4000;
 
-/// The figure's width, figure pixels; its height follows the arena's aspect.
+/// The axes' width, figure pixels; their height follows the arena's aspect.
 const WIDTH: u32 = 640;
+/// The legend's strip beside the axes (a path in the plane leaves no corner free).
+const LEGEND: u32 = 210;
 
 struct Car {
     name: String,
@@ -138,7 +140,7 @@ pub(super) fn write(run: &Run, dir: &Path) -> anyhow::Result<Outcome> {
         (x, y.start - grow..y.end + grow)
     };
     let fig = Paths {
-        size: (WIDTH, height),
+        size: (WIDTH + LEGEND, height),
         x,
         y,
         cars,
@@ -156,8 +158,9 @@ impl Figure for Paths {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, s: Scale) -> Drawn<DB> {
+        let (axes, strip) = legend_strip(root, s, f64::from(LEGEND));
         let mut p = Panel::new(
-            root,
+            &axes,
             s,
             &Axes {
                 x: self.x.clone(),
@@ -214,6 +217,6 @@ impl Figure for Paths {
                 Some("excluded".into()),
             )?;
         }
-        p.finish()
+        p.finish_beside(&strip)
     }
 }
