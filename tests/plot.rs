@@ -211,11 +211,13 @@ fn ch4_fading_faults_shows_the_faded_link() {
     for input in ["Car 1, drive", "Car 1, steering"] {
         assert!(texts["faults"].contains(input), "{}", texts["faults"]);
     }
-    assert!(
-        texts["internals"].contains("s drive, car 1"),
-        "{}",
-        texts["internals"]
-    );
+    for series in ["s drive", "s steering", "car 2"] {
+        assert!(
+            texts["internals"].contains(series),
+            "{}",
+            texts["internals"]
+        );
+    }
 }
 
 #[test]
@@ -225,11 +227,13 @@ fn ch5_figure8_shows_the_adaptive_gains() {
         &["duration_s=12"],
         &["paths", "error", "faults", "delta", "inputs", "internals"],
     );
-    assert!(
-        texts["internals"].contains("σ drive, car 3"),
-        "{}",
-        texts["internals"]
-    );
+    for series in ["σ drive", "σ steering", "car 3"] {
+        assert!(
+            texts["internals"].contains(series),
+            "{}",
+            texts["internals"]
+        );
+    }
     assert!(texts["delta"].contains("link 1 → 3"), "{}", texts["delta"]);
     assert!(texts["paths"].contains("leader L"), "{}", texts["paths"]);
 }
