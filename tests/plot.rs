@@ -174,7 +174,7 @@ fn plot_run(name: &str, set: &[&str], names: &[&str]) -> (BTreeMap<String, Strin
 fn ch3_severe_fault_shows_the_exclusion() {
     let (texts, stdout) = plot_run(
         "ch3-severe-fault",
-        &["duration_s=17", "expect.settle_s=15"],
+        &["duration_s=14.5", "expect.settle_s=13.5"],
         &["paths", "error", "faults", "inputs", "internals"],
     );
     assert!(stdout.contains("delta: no link fades"), "{stdout}");
@@ -204,7 +204,7 @@ fn ch3_severe_fault_shows_the_exclusion() {
 fn ch4_fading_faults_shows_the_faded_link() {
     let (texts, _) = plot_run(
         "ch4-fading-faults",
-        &["duration_s=15"],
+        &["duration_s=10", "expect.settle_s=9"],
         &["paths", "error", "faults", "delta", "inputs", "internals"],
     );
     assert!(texts["delta"].contains("link 2 → 1"), "{}", texts["delta"]);
@@ -224,7 +224,7 @@ fn ch4_fading_faults_shows_the_faded_link() {
 fn ch5_figure8_shows_the_adaptive_gains() {
     let (texts, _) = plot_run(
         "ch5-figure8",
-        &["duration_s=12"],
+        &["duration_s=6", "expect.settle_s=5"],
         &["paths", "error", "faults", "delta", "inputs", "internals"],
     );
     for series in ["σ drive", "σ steering", "car 3"] {
@@ -273,11 +273,13 @@ fn bad_input_is_exit_2_with_a_reason() {
         w.finish().unwrap();
     }
     std::fs::remove_file(&log).unwrap();
+    // Without a chunk, @mcap/core's indexed reader refuses it too.
+    dir.unreadable("empty.mcap");
     for (arg, reason) in [
         ("missing.mcap", "no such file"),
         (".", "a directory"),
         ("notes.mcap", "notes.mcap"),
-        ("empty.mcap", "no /plant/vehicles/<id>/state messages"),
+        ("empty.mcap", "no messages on /plant/vehicles/<id>/state"),
     ] {
         let args = ["plot", arg];
         let out = fleet(&dir.0, &args);

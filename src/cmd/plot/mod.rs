@@ -123,9 +123,9 @@ fn load(path: &Path) -> Result<Run> {
     .collect();
     if !missing.is_empty() {
         return Err(InputError(format!(
-            "{}: no {} messages: nothing to plot",
+            "{}: no messages on {}: nothing to plot",
             path.display(),
-            missing.join(", no ")
+            missing.join(", ")
         ))
         .into());
     }
