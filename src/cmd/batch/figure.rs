@@ -41,15 +41,23 @@ pub(super) fn write(
     runs: &[Run],
     rows: &[Option<Row>],
 ) -> Result<Vec<PathBuf>> {
-    // One key: its values under the columns, the key under the axis; more: `a, b` both.
-    let x_desc = if specs.is_empty() {
-        "scenario as written".to_string()
-    } else {
-        specs
-            .iter()
-            .map(|s| s.key.clone())
-            .collect::<Vec<_>>()
-            .join(", ")
+    // The keys that vary name the columns (their values under each); those with one value
+    // are the same for every run, and the axis says so once.
+    let varying: Vec<&str> = specs
+        .iter()
+        .filter(|s| s.values.len() > 1)
+        .map(|s| s.key.as_str())
+        .collect();
+    let fixed: Vec<String> = specs
+        .iter()
+        .filter(|s| s.values.len() == 1)
+        .map(|s| s.values[0].arg())
+        .collect();
+    let x_desc = match (varying.is_empty(), fixed.is_empty()) {
+        (true, true) => "the scenario as written".to_string(),
+        (true, false) => fixed.join(", "),
+        (false, true) => varying.join(", "),
+        (false, false) => format!("{}   (all runs: {})", varying.join(", "), fixed.join(", ")),
     };
     let columns = combos
         .iter()
@@ -73,11 +81,12 @@ pub(super) fn write(
                 })
                 .collect();
             Column {
-                label: if settings.is_empty() {
-                    "—".into()
+                label: if varying.is_empty() {
+                    "all runs".into()
                 } else {
                     settings
                         .iter()
+                        .filter(|s| varying.contains(&s.key.as_str()))
                         .map(|s| s.text.clone())
                         .collect::<Vec<_>>()
                         .join(", ")

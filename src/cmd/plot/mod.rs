@@ -156,6 +156,9 @@ fn load(path: &Path) -> Result<Run> {
     })
 }
 
+/// How a figure family writes its files into a directory.
+type Writer = fn(&Run, &Path) -> Result<Outcome>;
+
 /// What one figure family wrote, or why it wrote nothing.
 pub(crate) enum Outcome {
     Written(Vec<PathBuf>),
@@ -169,7 +172,7 @@ pub fn execute(a: Args) -> Result<i32> {
         return Err(InputError(format!("--out {}: a file, not a directory", out.display())).into());
     }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let families: [(&str, fn(&Run, &Path) -> Result<Outcome>); 6] = [
+    let families: [(&str, Writer); 6] = [
         ("paths", paths::write),
         ("error", error::write),
         ("faults", faults::write),

@@ -216,7 +216,11 @@ impl<'a, DB: DrawingBackend> Panel<'a, DB> {
             builder.caption(title, s.font(TITLE));
         }
         let mut chart = builder.build_cartesian_2d(ax.x.clone(), ax.y.clone())?;
-        let (dx, dy) = (step_of(&ax.x, X_LABELS), step_of(&ax.y, Y_LABELS));
+        // As many y labels per pixel as x labels, for a tall panel (equal scales, equal steps).
+        let (w, h) = chart.plotting_area().dim_in_pixel();
+        let y_labels =
+            Y_LABELS.max((X_LABELS as f64 * f64::from(h) / f64::from(w.max(1))) as usize);
+        let (dx, dy) = (step_of(&ax.x, X_LABELS), step_of(&ax.y, y_labels));
         let fx = move |x: &f64| match categories {
             Some(labels) if (x - x.round()).abs() < 1e-6 && *x >= -0.1 => {
                 labels.get(x.round() as usize).cloned().unwrap_or_default()
@@ -231,7 +235,7 @@ impl<'a, DB: DrawingBackend> Panel<'a, DB> {
             .light_line_style(TRANSPARENT)
             .axis_style(BLACK.stroke_width(s.stroke(1.0)))
             .x_labels(categories.map_or(X_LABELS, |c| c.len().max(1)))
-            .y_labels(Y_LABELS)
+            .y_labels(y_labels)
             .x_label_formatter(&fx)
             .y_label_formatter(&fy)
             .label_style(s.font(LABEL))

@@ -198,7 +198,7 @@ impl Figure for Paths {
             light(INK, 0.45),
             1.0,
             false,
-            Some("slot (reference), car's shade".into()),
+            Some("slots (references)".into()),
         )?;
         p.markers(&self.starts, Shape::Circle, INK, Some("start".into()))?;
         if !self.onsets.is_empty() {
