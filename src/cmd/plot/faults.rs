@@ -12,7 +12,8 @@ use plant::scenario::{ActuatorChannel, Fault};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::panel::{Axes, Panel, range_of};
+use super::geometry::range_of;
+use super::panel::{Axes, Panel};
 use super::style::{Drawn, FAULT, Figure, INK, Scale, light, save};
 use super::{Outcome, Run};
 

@@ -7,7 +7,8 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::panel::{Axes, Panel, range_of};
+use super::geometry::range_of;
+use super::panel::{Axes, Panel};
 use super::style::{Drawn, Figure, INK, Scale, save};
 use super::{Outcome, Run};
 

@@ -10,7 +10,8 @@ use plant::bus::parse_vehicle;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::panel::{Axes, Panel, legend_strip, range_of};
+use super::geometry::range_of;
+use super::panel::{Axes, Panel, legend_strip};
 use super::style::{Drawn, Figure, Scale, save};
 use super::{Outcome, Run};
 

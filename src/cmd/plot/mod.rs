@@ -27,6 +27,7 @@ use crate::cmd::InputError;
 
 mod error;
 mod faults;
+mod geometry;
 mod inputs;
 mod internals;
 mod links;

@@ -8,7 +8,8 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::panel::{Axes, Panel, Shape, legend_strip, plot_size, range_of};
+use super::geometry::range_of;
+use super::panel::{Axes, Panel, Shape, legend_strip, plot_size};
 use super::style::{Drawn, EXCLUDED, FAULT, Figure, INK, Scale, light, save};
 use super::{Outcome, Run};
 
