@@ -228,10 +228,11 @@ mod tests {
     #[test]
     fn polylines_unfold_at_reversals() {
         let zigzag = [(0, 0), (1, 0), (1, 5), (1, -5), (2, 0)];
+        // Up then down is a reversal; down then up-right is sharper than a right angle too.
         let parts = unfold(&zigzag);
-        assert_eq!(parts.len(), 2, "{parts:?}");
-        assert_eq!(parts[0], &zigzag[..3]);
-        assert_eq!(parts[1], &zigzag[2..]);
+        assert_eq!(parts, [&zigzag[..3], &zigzag[2..4], &zigzag[3..]]);
+        let gentle = [(0, 0), (2, 1), (4, 3), (5, 6)];
+        assert_eq!(unfold(&gentle), [&gentle[..]]);
     }
 
     #[test]
