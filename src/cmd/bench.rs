@@ -144,7 +144,9 @@ pub fn scenario(n: usize, duration: f64, record_every: u64) -> Result<Scenario> 
 struct Row {
     n: usize,
     links: usize,
-    ipc: f64,
+    /// The difference quotient; `None` when the longer run took no longer than the shorter
+    /// (a machine busy enough to swamp start-up, where the quotient means nothing).
+    ipc: Option<f64>,
     /// The long run's plant loop: mean rate and 10th-percentile window rate.
     sustained: Option<(f64, f64)>,
     inproc: f64,
@@ -172,8 +174,8 @@ pub fn execute(a: Args) -> Result<i32> {
         let f2 = launch::launch(&long, &dir.join("long.mcap"), &opts)?;
         launch::outcome(&f2)?;
         busy.set(false);
-        let dt = (f2.wall.as_secs_f64() - f1.wall.as_secs_f64()).max(1e-9);
-        let ipc = (long.ticks() - short.ticks()) as f64 / dt;
+        let dt = f2.wall.as_secs_f64() - f1.wall.as_secs_f64();
+        let ipc = (dt > 0.0).then(|| (long.ticks() - short.ticks()) as f64 / dt);
         let sustained = f2
             .timing
             .as_ref()
@@ -201,8 +203,8 @@ pub fn execute(a: Args) -> Result<i32> {
             rss_long: f2.peak_rss_kib,
         };
         eprintln!(
-            "{n:>2} followers: iceoryx2 {:>7.0} ticks/s (plant loop {}), in-process {:>8.0}, sockets {}",
-            row.ipc,
+            "{n:>2} followers: iceoryx2 {:>7} ticks/s (plant loop {}), in-process {:>8.0}, sockets {}",
+            row.ipc.map_or("—".into(), |x| format!("{x:.0}")),
             row.sustained
                 .map_or("—".into(), |(m, p)| format!("mean {m:.0}, p10 {p:.0}")),
             row.inproc,
@@ -268,12 +270,13 @@ fn table(rows: &[Row], a: &Args) -> String {
             .map_or(("—".to_string(), "—".to_string()), |(m, p)| {
                 (format!("{m:.0}"), format!("{p:.0}"))
             });
+        let (ipc, real) = r.ipc.map_or(("—".to_string(), "—".to_string()), |x| {
+            (format!("{x:.0}"), format!("{:.1}", x / 1000.0))
+        });
         s += &format!(
-            "| {} | {} | {:.0} | {:.1} | {mean} | {p10} | {:.0} | {:.0} | {:.1} | {} |\n",
+            "| {} | {} | {ipc} | {real} | {mean} | {p10} | {:.0} | {:.0} | {:.1} | {} |\n",
             r.n,
             r.links,
-            r.ipc,
-            r.ipc / 1000.0,
             r.inproc,
             r.inproc_log,
             1e6 * (1.0 / r.inproc_log - 1.0 / r.inproc).max(0.0),
