@@ -372,9 +372,12 @@ fn supervise(
         procs.push(spawner.spawn("agent", &["--vehicle".into(), name], &label)?);
     }
     let timing_file = run_dir.join("plant-timing.json");
+    let started_file = run_dir.join("plant-started");
     let mut plant_extra = vec![
         "--timing".to_string(),
         timing_file.to_string_lossy().to_string(),
+        "--started".to_string(),
+        started_file.to_string_lossy().to_string(),
     ];
     if opts.realtime {
         plant_extra.push("--realtime".to_string());
@@ -442,6 +445,14 @@ fn supervise(
                     .unwrap_or_default();
                 failure = Some(format!(
                     "the plant {}{why} (the recorder ended the log at its last tick)",
+                    describe(st)
+                ));
+            } else if !started_file.exists() {
+                // Before tick 0 the plant waits for every process to connect, and one that died
+                // before it made its node never will: the run cannot start.
+                failure = Some(format!(
+                    "{} {} before the run started",
+                    p.name,
                     describe(st)
                 ));
             } else if running && (i == channel || p.name.starts_with("agent")) {

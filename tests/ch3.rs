@@ -7,7 +7,7 @@ use std::process::{Child, Command, Stdio};
 
 use recorder::report::Log;
 
-use crate::util::{TempDir, bin, describe, messages, report, root};
+use crate::util::{self, TempDir, bin, describe, messages, report, root};
 
 /// A `fleet run` in flight.
 struct Running {
@@ -145,11 +145,11 @@ fn partial_fault_holds(log: &Log, detect_s: f64) -> (f64, f64) {
 /// 0.3 m. The report's `detected_at_s` and `recovered_at_s` are the agent's events.
 #[test]
 fn ch3_partial_fault_is_detected_and_accommodated() {
-    let dir = TempDir::new("ch3-partial");
-    let scenario = bundled("ch3-partial-fault");
-    let dftfc = spawn(&dir.0, &scenario, "dftfc.mcap", &[]);
-    let baseline = spawn(&dir.0, &scenario, "baseline.mcap", &["--baseline"]);
-    let (log, base) = (finish(dftfc), finish(baseline));
+    let run = util::bundled("ch3-partial-fault.toml", &[]);
+    let (log, base) = (
+        run.load(),
+        util::bundled("ch3-partial-fault.toml", &["--baseline"]).load(),
+    );
     assert_eq!(log.scenario.control.law, "dftfc");
     assert!(base.scenario.control.baseline);
 
@@ -199,7 +199,7 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
     assert!(kappa < 0.95, "vehicle 2's speed factor {kappa}");
 
     // The report's fault entry comes from these events.
-    let r = report(&dir.0, &dir.path("dftfc.mcap"));
+    let r = report(&run.dir, &run.log);
     let f = &r["faults"][0];
     assert_eq!(f["vehicle"], "1");
     assert!((f["detected_at_s"].as_f64().unwrap() - (t0 + delay)).abs() < 1e-9);
@@ -217,13 +217,8 @@ fn ch3_partial_fault_is_detected_and_accommodated() {
 /// (≤ 0.05 m/s), its motors off; vehicle 1 within 2 cm RMS from 25 s; never closer than 0.3 m.
 #[test]
 fn ch3_severe_fault_excludes_the_faulty_car() {
-    let dir = TempDir::new("ch3-severe");
-    let log = finish(spawn(
-        &dir.0,
-        &bundled("ch3-severe-fault"),
-        "severe.mcap",
-        &[],
-    ));
+    let run = util::bundled("ch3-severe-fault.toml", &[]);
+    let log = run.load();
     let t0 = onset(&log, "2");
     let ex = times(&log, "excluded", "2");
     assert_eq!(excluded(&log), vec!["2".to_string()]);
@@ -257,7 +252,7 @@ fn ch3_severe_fault_excludes_the_faulty_car() {
     // Vehicle 1 re-assigned itself to the one-car pattern; the report shows the exclusion.
     assert_eq!(log.assignments.len(), 1);
     assert_eq!(log.assignments[0].data.vehicles, vec!["1".to_string()]);
-    let r = report(&dir.0, &dir.path("severe.mcap"));
+    let r = report(&run.dir, &run.log);
     let v2 = r["vehicles"]
         .as_array()
         .unwrap()
@@ -295,13 +290,7 @@ fn permutations(n: usize) -> Vec<Vec<usize>> {
 /// closer than 0.3 m.
 #[test]
 fn ch3_reassignment_is_optimal_and_the_same_everywhere() {
-    let dir = TempDir::new("ch3-reassign");
-    let log = finish(spawn(
-        &dir.0,
-        &bundled("ch3-reassignment"),
-        "reassign.mcap",
-        &[],
-    ));
+    let log = util::bundled("ch3-reassignment.toml", &[]).load();
     assert_eq!(
         excluded(&log),
         vec!["3".to_string()],
@@ -434,21 +423,33 @@ fn ch3_at_a_10_ms_control_period() {
 }
 
 /// The same seed gives the same log, re-assignments included (they are written in a fixed
-/// place: after the events of their tick, by solver).
+/// place: after the events of their tick, by solver): a run cut at 22 s, made now, holds exactly
+/// the messages of the shared full run up to 21 s (the last second is left out: a shorter run
+/// ends there, and says so; so are `/scene/path`, the leader's path drawn over the whole run,
+/// and the run's start event at t = 0, which names its length).
 #[test]
 fn ch3_reassignment_log_is_deterministic() {
     let dir = TempDir::new("ch3-determinism");
-    let scenario = bundled("ch3-reassignment");
-    let a = spawn(&dir.0, &scenario, "a.mcap", &["--duration", "22"]);
-    let b = spawn(&dir.0, &scenario, "b.mcap", &["--duration", "22"]);
-    let (la, lb) = (finish(a), finish(b));
+    let full = util::bundled("ch3-reassignment.toml", &[]);
+    let cut = finish(spawn(
+        &dir.0,
+        &bundled("ch3-reassignment"),
+        "cut.mcap",
+        &["--duration", "22"],
+    ));
     assert_eq!(
-        la.assignments.len(),
+        cut.assignments.len(),
         3,
         "the re-assignment happens within 22 s"
     );
-    assert_eq!(la.assignments, lb.assignments);
-    let (ma, mb) = (messages(&dir.path("a.mcap")), messages(&dir.path("b.mcap")));
+    let early = |path: &Path| -> Vec<(String, u64, Vec<u8>)> {
+        messages(path)
+            .into_iter()
+            .filter(|m| m.1 < 21_000_000_000 && m.0 != "/scene/path")
+            .filter(|m| !(m.0.starts_with("/events") && m.1 == 0))
+            .collect()
+    };
+    let (ma, mb) = (early(&full.log), early(&dir.path("cut.mcap")));
     assert_eq!(ma.len(), mb.len());
     for (i, (x, y)) in ma.iter().zip(&mb).enumerate() {
         assert!(

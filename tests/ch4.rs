@@ -3,7 +3,7 @@
 
 use recorder::report::Log;
 
-use crate::util::{TempDir, finish_run, report, spawn_scenario};
+use crate::util::{bundled, report};
 
 /// Every link out of the leader is clean on every logged tick.
 fn leader_links_are_clean(log: &Log) {
@@ -31,12 +31,8 @@ fn rms(log: &Log, vehicle: &str, t0: f64) -> f64 {
 /// links faded with the configured law; the leader's links clean.
 #[test]
 fn ch4_fading_tracks_within_5_cm() {
-    let dir = TempDir::new("ch4-fading");
-    let log = finish_run(
-        &dir.0,
-        spawn_scenario(&dir.0, "ch4-fading.toml", "fading.mcap", &[]),
-        "fading.mcap",
-    );
+    let run = bundled("ch4-fading.toml", &[]);
+    let log = run.load();
     assert_eq!(log.scenario.control.law, "ftcc_smc");
     assert_eq!(log.scenario.record.every_ticks, 1);
     for v in ["1", "2"] {
@@ -60,7 +56,7 @@ fn ch4_fading_tracks_within_5_cm() {
         );
     }
     // The report agrees with the log.
-    let r = report(&dir.0, &dir.path("fading.mcap"));
+    let r = report(&run.dir, &run.log);
     assert_eq!(r["scenario"], "ch4-fading");
 }
 
@@ -94,18 +90,9 @@ fn mean_sd(x: &[f64]) -> (f64, f64) {
 /// clean before 8 s; the leader's links are never faded.
 #[test]
 fn ch4_fading_faults_accommodates_and_halves_the_baseline_error() {
-    let dir = TempDir::new("ch4-fading-faults");
-    let ft = spawn_scenario(&dir.0, "ch4-fading-faults.toml", "ft.mcap", &[]);
-    let base = spawn_scenario(
-        &dir.0,
-        "ch4-fading-faults.toml",
-        "base.mcap",
-        &["--baseline"],
-    );
-    let (ft, base) = (
-        finish_run(&dir.0, ft, "ft.mcap"),
-        finish_run(&dir.0, base, "base.mcap"),
-    );
+    let run = bundled("ch4-fading-faults.toml", &[]);
+    let ft = run.load();
+    let base = bundled("ch4-fading-faults.toml", &["--baseline"]).load();
     assert_eq!(ft.scenario.control.law, "ftcc_itsm");
     assert!(!ft.scenario.control.baseline && base.scenario.control.baseline);
     assert_eq!(ft.scenario.record.every_ticks, 1);
@@ -131,7 +118,7 @@ fn ch4_fading_faults_accommodates_and_halves_the_baseline_error() {
     );
 
     // Each of the four faults of vehicle 1 at 8 s is reported with its own kind.
-    let r = report(&dir.0, &dir.path("ft.mcap"));
+    let r = report(&run.dir, &run.log);
     let mut kinds: Vec<(String, String)> = r["faults"]
         .as_array()
         .expect("faults")

@@ -4,7 +4,7 @@
 use plant::Scenario;
 use recorder::report::Log;
 
-use crate::util::{TempDir, finish_run, root, spawn_scenario};
+use crate::util::{bundled, root};
 
 fn rms(log: &Log, vehicle: &str, t0: f64) -> f64 {
     log.rms_error(vehicle, t0, f64::INFINITY)
@@ -106,13 +106,8 @@ fn diagnostics_name_the_adaptation(log: &Log) {
 /// baseline's; F1's outgoing links faded, the leader's link clean; the adaptation in the log.
 #[test]
 fn ch5_figure8_tracks_and_halves_the_faulted_followers_baseline_error() {
-    let dir = TempDir::new("ch5-figure8");
-    let adaptive = spawn_scenario(&dir.0, "ch5-figure8.toml", "aftcc.mcap", &[]);
-    let constant = spawn_scenario(&dir.0, "ch5-figure8.toml", "base.mcap", &["--baseline"]);
-    let (log, base) = (
-        finish_run(&dir.0, adaptive, "aftcc.mcap"),
-        finish_run(&dir.0, constant, "base.mcap"),
-    );
+    let log = bundled("ch5-figure8.toml", &[]).load();
+    let base = bundled("ch5-figure8.toml", &["--baseline"]).load();
     assert_eq!(log.scenario.control.law, "aftcc");
     assert!(!log.scenario.control.baseline && base.scenario.control.baseline);
     tracks_near_the_origin(&log, "ch5-figure8");
@@ -141,12 +136,7 @@ fn ch5_figure8_tracks_and_halves_the_faulted_followers_baseline_error() {
 /// ch5-fading-disturbance (section 5.3.1): fading and disturbances, no actuator fault.
 #[test]
 fn ch5_fading_disturbance_tracks_within_5_cm() {
-    let dir = TempDir::new("ch5-fading-disturbance");
-    let log = finish_run(
-        &dir.0,
-        spawn_scenario(&dir.0, "ch5-fading-disturbance.toml", "fd.mcap", &[]),
-        "fd.mcap",
-    );
+    let log = bundled("ch5-fading-disturbance.toml", &[]).load();
     assert_eq!(log.scenario.control.law, "aftcc");
     assert!(log.scenario.faults.is_empty() && log.scenario.disturbances.len() == 3);
     tracks_near_the_origin(&log, "ch5-fading-disturbance");

@@ -202,6 +202,34 @@ fn an_external_sigkill_of_an_agent_is_the_same_case() {
     check_reassigned(&log, 16.0);
 }
 
+/// An agent killed as soon as it is spawned, most likely before it made its iceoryx2 node: the
+/// plant, waiting for it to connect, cannot see it die, and before the launcher told it the run
+/// would wait for the plant's 60 s connect timeout. Now the launcher ends the run at once.
+#[test]
+fn an_agent_dead_before_tick_0_fails_the_run_at_once_naming_it() {
+    let dir = TempDir::new("crash-early");
+    let s = crash_scenario(&dir.0, "s.toml", 4.0, "");
+    let child = spawn(&dir.0, &s, "e.mcap");
+    let victim = wait_for_role(child.id(), &["--vehicle", "2"]);
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = finish(child);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", describe(&["run"], &o));
+    // Whichever saw it first: the launcher (no node yet) or the plant (a dead node).
+    assert!(
+        err.contains("agent 2 was killed by signal 9 before the run started")
+            || err.contains("died (its process is gone) before the run started"),
+        "{err}"
+    );
+    assert!(!err.contains("timed out"), "{err}");
+}
+
 #[test]
 fn a_dead_channel_leaves_every_car_on_the_leader_and_the_run_finishes() {
     let dir = TempDir::new("crash-channel");

@@ -5,7 +5,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::util::{
-    TempDir, bin, describe, fleet_ok, messages, python_validate, report, shm_entries,
+    TempDir, bin, describe, fleet_ok, messages, python_validate, python_validate_every_message,
+    report, shm_entries,
 };
 
 /// The topics every run's log must hold.
@@ -158,6 +159,10 @@ fn same_seed_same_log_other_seed_differs() {
     let a = short_run(&dir, "a.mcap", "7");
     let b = short_run(&dir, "b.mcap", "7");
     let c = short_run(&dir, "c.mcap", "8");
+    // Every message of a whole run decodes in the official Python reader (the other tests'
+    // longer logs are decoded in part, `python_validate`).
+    let counts = python_validate_every_message(&dir.path("a.mcap"));
+    assert_eq!(counts["topics"]["/plant/vehicles/1/state"], 2000);
     assert_eq!(a.len(), b.len());
     for (i, (x, y)) in a.iter().zip(&b).enumerate() {
         assert!(

@@ -9,7 +9,7 @@
 
 use std::process::Command;
 
-use crate::util::{TempDir, fleet_ok, foxglove_dir, root};
+use crate::util::{TempDir, bundled, foxglove_dir, root};
 
 /// The bundled scenarios (`fleet scenarios`).
 const BUNDLED: [&str; 8] = [
@@ -31,16 +31,16 @@ fn every_bundled_scenario_opens_in_foxglove_with_its_layout() {
     std::fs::create_dir_all(&shots).unwrap();
     let mut manifest = Vec::new();
     for name in BUNDLED {
-        let log = format!("{name}.mcap");
-        let out = fleet_ok(&dir.0, &["run", name, "--out", &log]);
-        let stdout = String::from_utf8_lossy(&out.stdout);
+        // The same runs as the rest of the suite's (made now if this runs alone).
+        let run = bundled(&format!("{name}.toml"), &[]);
         assert!(
-            stdout.contains(&format!("layout: {name}.layout.json")),
-            "fleet run names the layout it wrote:\n{stdout}"
+            run.stdout.contains(&format!("layout: {name}.layout.json")),
+            "fleet run names the layout it wrote:\n{}",
+            run.stdout
         );
         manifest.push(serde_json::json!({
-            "mcap": dir.path(&log),
-            "layout": dir.path(&format!("{name}.layout.json")),
+            "mcap": run.log,
+            "layout": run.dir.join(format!("{name}.layout.json")),
             "screenshot": shots.join(format!("{name}.png")),
         }));
     }

@@ -58,35 +58,40 @@ fn contains(want: &Value, got: &Value, at: &str, diffs: &mut Vec<String>) {
 #[test]
 fn every_bundled_scenario_keeps_its_outcome() {
     let dir = TempDir::new("golden");
-    let mut scenarios: Vec<_> = std::fs::read_dir(root().join("scenarios"))
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-        .collect();
+    let path = root().join(GOLDEN);
+    let bless = std::env::var_os("FLEET_BLESS").is_some();
+    let was: Option<Value> = std::fs::read_to_string(&path)
+        .ok()
+        .map(|t| serde_json::from_str(&t).unwrap());
+    // The scenarios pinned are the file's (the thesis' eight): a large bundled scenario added
+    // later is pinned only by a deliberate bless of a file without it, not by every CI run.
+    let mut scenarios: Vec<String> = match &was {
+        Some(Value::Object(m)) => m.keys().cloned().collect(),
+        _ => std::fs::read_dir(root().join("scenarios"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .map(|p| p.file_stem().unwrap().to_string_lossy().to_string())
+            .collect(),
+    };
     scenarios.sort();
     let mut now = Map::new();
-    for s in &scenarios {
-        let name = s.file_stem().unwrap().to_string_lossy().to_string();
-        let out = format!("{name}.mcap");
-        fleet_ok(&dir.0, &["run", &s.to_string_lossy(), "--out", &out]);
-        let log = dir.path(&out);
+    for name in scenarios {
+        // The runs the chapter tests and tests/foxglove.rs read too.
+        let run = bundled(&format!("{name}.toml"), &[]);
         now.insert(
             name,
-            json!({"states": state_digests(&log), "report": report(&dir.0, &log)}),
+            json!({"states": state_digests(&run.log), "report": report(&dir.0, &run.log)}),
         );
-        // Read by @mcap/core and by Foxglove itself in tests/foxglove.rs, which runs the same
-        // scenarios; here only the digests matter, and reading 8 logs again costs 80 s.
-        std::fs::remove_file(&log).unwrap();
     }
     let now = Value::Object(now);
-    let path = root().join(GOLDEN);
-    if std::env::var_os("FLEET_BLESS").is_some() {
+    if bless {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, serde_json::to_string_pretty(&now).unwrap() + "\n").unwrap();
         return;
     }
-    let was: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let was = was.unwrap_or_else(|| panic!("{GOLDEN} is missing: bless it (FLEET_BLESS=1)"));
     let mut diffs = Vec::new();
     contains(&was, &now, "", &mut diffs);
     assert!(

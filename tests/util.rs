@@ -166,12 +166,25 @@ pub fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
         .collect()
 }
 
-/// Decode the whole file with the official Python reader (the `mcap` package); returns its
-/// JSON summary `{topic: count}` plus `"_summary": bool`.
+/// Read the whole file with the official Python reader (the `mcap` package), through its
+/// index and linearly, CRCs checked, decoding the first 500 messages of every channel; returns
+/// its JSON summary `{topic: count}` plus `"_summary": bool`. Every message of a channel comes
+/// from one encoder, and decoding them all is pure Python (~100 s for a 30 s run):
+/// [`python_validate_every_message`] decodes all, on a short run.
 pub fn python_validate(path: &Path) -> serde_json::Value {
+    python_validate_with(path, &["--sample", "500"])
+}
+
+/// [`python_validate`], decoding every message.
+pub fn python_validate_every_message(path: &Path) -> serde_json::Value {
+    python_validate_with(path, &[])
+}
+
+fn python_validate_with(path: &Path, flags: &[&str]) -> serde_json::Value {
     let script = root().join("recorder/tests/validate_mcap.py");
     let out = Command::new(test_python())
         .arg(&script)
+        .args(flags)
         .arg(path)
         .output()
         .expect("python3");
@@ -215,6 +228,82 @@ pub fn spawn_scenario(
         .spawn()
         .expect("spawn fleet");
     (args, child)
+}
+
+/// A bundled scenario's run, made once and shared: `fleet run scenarios/<scenario> --out
+/// <stem>.mcap [extra…]`, kept under `target/test-logs/` by the binary's identity (size and
+/// mtime), the scenario file's text and the arguments. The chapter tests, the golden outcomes
+/// and the Foxglove end-to-end test (a later `cargo test` of the same binary) all read the same
+/// runs instead of making each its own: lock-step runs of one seed are the same run. Each log is
+/// read by @mcap/core once, when made. Tests only read what is there.
+pub struct Bundled {
+    /// The directory holding the log, its layout and the run's stdout (`stdout.txt`).
+    pub dir: PathBuf,
+    pub log: PathBuf,
+    pub stdout: String,
+}
+
+impl Bundled {
+    pub fn load(&self) -> recorder::Log {
+        recorder::Log::load(&self.log).unwrap_or_else(|e| panic!("{}: {e}", self.log.display()))
+    }
+}
+
+pub fn bundled(scenario: &str, extra: &[&str]) -> Bundled {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    static MADE: OnceLock<Mutex<HashMap<PathBuf, Arc<Mutex<()>>>>> = OnceLock::new();
+    let file = root().join("scenarios").join(scenario);
+    let stem = file.file_stem().unwrap().to_string_lossy().to_string();
+    let text = std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let meta = std::fs::metadata(bin()).expect("the fleet binary");
+    let mtime = meta
+        .modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos());
+    let fnv = |h: u64, b: &[u8]| {
+        b.iter()
+            .fold(h, |h, &x| (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3))
+    };
+    let mut key = fnv(
+        0xcbf2_9ce4_8422_2325,
+        format!("{}:{mtime}", meta.len()).as_bytes(),
+    );
+    key = fnv(key, &text);
+    for a in extra {
+        key = fnv(fnv(key, a.as_bytes()), b"\0");
+    }
+    let dir = root()
+        .join("target/test-logs")
+        .join(format!("{stem}-{key:016x}"));
+    let log = dir.join(format!("{stem}.mcap"));
+    let lock = MADE
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(dir.clone())
+        .or_default()
+        .clone();
+    let _made = lock.lock().unwrap_or_else(|p| p.into_inner());
+    if !dir.join("stdout.txt").exists() {
+        let tmp = dir.with_extension(format!("part-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir_all(&tmp).unwrap();
+        let out_name = format!("{stem}.mcap");
+        let mut args = vec![file.to_str().unwrap(), "--out", &out_name];
+        args.extend_from_slice(extra);
+        let o = fleet_ok(&tmp, &[&["run"][..], &args].concat());
+        mcap_core_validate(&[&tmp.join(&out_name)]);
+        std::fs::write(tmp.join("stdout.txt"), &o.stdout).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::rename(&tmp, &dir).unwrap();
+    }
+    Bundled {
+        stdout: std::fs::read_to_string(dir.join("stdout.txt")).unwrap(),
+        dir,
+        log,
+    }
 }
 
 /// Wait for a run from [`spawn_scenario`], assert it succeeded, load its log.

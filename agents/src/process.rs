@@ -96,6 +96,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
     // Opened once the channel has died: then the plant hears from the agents directly.
     let mut plant_inbox = None;
+    let sink = !s.links().iter().any(|&(from, _)| from == me);
     let crash = CrashSchedule::new(s, CrashProcess::Agent, Some(me));
 
     let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains {
@@ -218,8 +219,11 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             .send_copy(out)
             .map_err(|e| ice_err(&name, "send", e))?;
         // Only the channel is woken: it wakes the plant once it has every agent's output, which
-        // saves the plant N wake-ups per tick. Without a channel, the plant is woken directly.
-        if agent.channel_gone() {
+        // saves the plant N wake-ups per tick. Without a channel, the plant is woken directly;
+        // so is it by a car that sends on no link (a sink of the graph, chapter 5's F2 and F3):
+        // the channel does not wait for such a car and may have woken the plant already, and the
+        // plant, which waits for every car's output, would otherwise sleep to its wait slice.
+        if sink || agent.channel_gone() {
             if plant_inbox.is_none() {
                 plant_inbox =
                     Some(Ports::notifier(&ports.plant_inbox, "plant/inbox").map_err(bus_err)?);

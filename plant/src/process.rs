@@ -56,6 +56,10 @@ use crate::{Scenario, Sim};
 pub struct Options {
     /// Sleep so that tick k starts no earlier than k T_c after the first.
     pub realtime: bool,
+    /// Created (empty) once every process has connected, just before tick 0. A process that
+    /// dies before it created its iceoryx2 node is invisible to the plant's liveness, so only the
+    /// launcher, which sees it exit, can end the wait; this file tells it the wait is over.
+    pub started: Option<std::path::PathBuf>,
 }
 
 /// What a finished run looked like from the plant.
@@ -156,6 +160,12 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     )?;
     if let Some(d) = died {
         return Err(BusError::DiedBeforeStart(d));
+    }
+    if let Some(path) = &opts.started {
+        std::fs::write(path, b"").map_err(|source| BusError::Write {
+            path: path.clone(),
+            source,
+        })?;
     }
 
     let mut sim = Sim::new(s);

@@ -2,7 +2,7 @@
 """Validate a fleet MCAP log with the official Python reader
 (`pip install mcap mcap-protobuf-support`).
 
-Usage: validate_mcap.py FILE
+Usage: validate_mcap.py [--sample N] FILE
 
 Checks, reading FILE twice — once through its summary and indexes (the way Foxglove seeks), once
 linearly from the first byte to the last — with CRCs validated:
@@ -12,7 +12,10 @@ linearly from the first byte to the last — with CRCs validated:
   `protobuf` schema (a FileDescriptorSet naming the message); the scene, frame and log topics
   carry Foxglove's schema names;
 - every message decodes: json.loads, or protobuf by its schema with no unknown fields (a field
-  written with another wire type than its schema says would land there);
+  written with another wire type than its schema says would land there); with `--sample N`,
+  only the first N messages of each channel are decoded (the rest are read, CRC-checked and
+  counted): decoding is pure Python, ~100 s for a 30 s run's 1.5 M messages on two cores, and
+  one encoder writes every message of a channel;
 - both readings and the summary's statistics agree on the message count of every topic;
 - the `scenario` and `run` metadata records exist.
 
@@ -54,6 +57,10 @@ FOXGLOVE = {
 
 
 def main(argv):
+    sample = None
+    if len(argv) == 4 and argv[1] == "--sample":
+        sample = int(argv[2])
+        argv = [argv[0], argv[3]]
     if len(argv) != 2:
         print(__doc__.strip().splitlines()[2], file=sys.stderr)
         return 2
@@ -61,7 +68,8 @@ def main(argv):
     problems = []
 
     with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory(), JsonDecoderFactory()])
+        factories = [DecoderFactory(), JsonDecoderFactory()]
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:
             print(f"{path}: no summary section", file=sys.stderr)
@@ -90,13 +98,29 @@ def main(argv):
                 problems.append(f"{ch.topic}: schema {schema.name!r}, Foxglove needs {want!r}")
 
         indexed = Counter()
-        for _schema, channel, message, decoded in reader.iter_decoded_messages():
+        decoders = {}
+        for schema, channel, message in reader.iter_messages():
+            indexed[channel.topic] += 1
+            if sample is not None and indexed[channel.topic] > sample:
+                continue
+            decoder = decoders.get(channel.id)
+            if decoder is None:
+                decoder = next(
+                    (d for d in (f.decoder_for(channel.message_encoding, schema) for f in factories) if d),
+                    None,
+                )
+                if decoder is None:
+                    problems.append(f"{channel.topic}: no decoder for {channel.message_encoding}")
+                    decoder = lambda data: None
+                decoders[channel.id] = decoder
+            decoded = decoder(message.data)
+            if decoded is None:
+                continue
             if channel.message_encoding == "json":
                 if isinstance(decoded, ValueError):
                     problems.append(f"{channel.topic} #{message.sequence}: not JSON: {decoded}")
             elif len(UnknownFieldSet(decoded)) != 0:
                 problems.append(f"{channel.topic} #{message.sequence}: fields its schema does not name")
-            indexed[channel.topic] += 1
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
 
     with open(path, "rb") as f:

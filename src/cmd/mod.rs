@@ -133,6 +133,17 @@ pub fn exit_code_of(err: &anyhow::Error) -> i32 {
 
 /// Dispatch.
 pub fn execute(cli: Cli) -> anyhow::Result<i32> {
+    // A command that only prints ends quietly when its reader goes away (`fleet report | head`),
+    // as a Unix filter does, instead of panicking in println!. The commands that start processes
+    // keep Rust's SIGPIPE-ignored default: a launcher killed by a closed pipe would leave its
+    // run to the orphan cleanup.
+    if matches!(
+        cli.command,
+        Command::Report(_) | Command::Scenarios(_) | Command::Check(_)
+    ) {
+        // SAFETY: signal(2) with SIG_DFL, before any thread of ours exists.
+        unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    }
     match cli.command {
         Command::Run(a) => run::execute(a),
         Command::Report(a) => report::execute(a),

@@ -33,6 +33,9 @@ pub struct PlantArgs {
     /// Write the plant's wall-clock pace (JSON, `plant::process::Timing`) here at the end.
     #[arg(long)]
     timing: Option<PathBuf>,
+    /// Create this (empty) file once every process has connected, before tick 0.
+    #[arg(long)]
+    started: Option<PathBuf>,
 }
 
 /// Flags of the recorder.
@@ -74,6 +77,7 @@ pub fn plant(a: PlantArgs) -> Result<i32> {
         &s,
         &plant::process::Options {
             realtime: a.realtime,
+            started: a.started,
         },
     )?;
     if let Some(path) = &a.timing {

@@ -17,7 +17,10 @@
 //! real radio. The channel's hop is on the critical path once per tick: the agents wake only the
 //! channel, and the channel wakes the plant once it has published the tick's links, so the plant
 //! is woken once per tick rather than once per agent (after the channel has died, the agents
-//! wake the plant themselves).
+//! wake the plant themselves). A car that sends on no link (a sink of the graph, chapter 5's F2
+//! and F3) wakes the plant itself too: the channel does not wait for it, so its output may reach
+//! the plant after the channel's wake-up, and before that wake-up was added the plant slept to
+//! its wait slice on every such tick (ch5 at 190 ticks/s instead of ~5 k on a loaded machine).
 //!
 //! The plant, the channel and each agent wait on one inbox event (`plant/inbox`,
 //! `channel/inbox`, `tick`) through [`wait_ready`]: a spin that yields the CPU at every turn

@@ -55,6 +55,14 @@ pub enum BusError {
     /// A process of the run died before the run started (its node, named here, is dead).
     #[error("bus: `{0}` died (its process is gone) before the run started")]
     DiedBeforeStart(String),
+    /// A file the launcher watches could not be written.
+    #[error("writing {path}: {source}")]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) -> BusError {
