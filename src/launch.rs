@@ -135,6 +135,9 @@ pub struct Finished {
     pub signal: Option<i32>,
     /// Each process's peak resident memory, KiB.
     pub peak_rss_kib: Vec<(String, u64)>,
+    /// Each process's CPU time, user + system, s (the kernel's utime + stime, as /proc shows
+    /// them, from wait4's rusage once it has ended).
+    pub cpu_s: Vec<(String, f64)>,
     /// Agents that died during the run (the run went on without them).
     pub casualties: Vec<String>,
     /// The plant's wall-clock pace, when it finished its loop.
@@ -152,6 +155,8 @@ struct Proc {
     status: Option<ExitStatus>,
     /// Peak resident set, KiB (from wait4's rusage once it has ended).
     max_rss_kib: u64,
+    /// User + system CPU time, s (from the same rusage).
+    cpu_s: f64,
 }
 
 impl Proc {
@@ -179,6 +184,8 @@ impl Proc {
         }
         self.status = Some(ExitStatus::from_raw(status));
         self.max_rss_kib = usage.ru_maxrss as u64;
+        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        self.cpu_s = secs(usage.ru_utime) + secs(usage.ru_stime);
         true
     }
 
@@ -317,6 +324,7 @@ impl Spawner<'_> {
             stderr,
             status: None,
             max_rss_kib: 0,
+            cpu_s: 0.0,
         })
     }
 }
@@ -581,6 +589,7 @@ fn supervise(
         .iter()
         .map(|p| (p.name.clone(), p.max_rss_kib))
         .collect();
+    let cpu_s = procs.iter().map(|p| (p.name.clone(), p.cpu_s)).collect();
     let timing = fs::read(&timing_file)
         .ok()
         .and_then(|b| serde_json::from_slice(&b).ok());
@@ -590,6 +599,7 @@ fn supervise(
         failure,
         signal,
         peak_rss_kib,
+        cpu_s,
         casualties,
         timing,
         held,

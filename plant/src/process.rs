@@ -82,6 +82,13 @@ pub struct Timing {
     pub window_ticks: u64,
     /// Ticks per second of each whole window of `window_ticks` consecutive ticks, in order.
     pub window_rates: Vec<f64>,
+    /// Commands that missed their deadline ([`Outcome::missed`]).
+    #[serde(default)]
+    pub missed: u64,
+    /// At wall-clock pace (`realtime`), ticks that started more than one control period after
+    /// they were due: the fleet had fallen behind 1 / T_c. Always 0 otherwise.
+    #[serde(default)]
+    pub late_ticks: u64,
 }
 
 impl Timing {
@@ -196,6 +203,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     )?;
 
     let mut missed = 0u64;
+    let mut late_ticks = 0u64;
     let wall0 = Instant::now();
     let mut window_rates = Vec::with_capacity((ticks / TIMING_WINDOW) as usize);
     let mut window0 = wall0;
@@ -232,8 +240,11 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         let t = sim.t();
         if opts.realtime {
             let due = Duration::from_secs_f64(k as f64 * period);
-            if let Some(wait) = due.checked_sub(wall0.elapsed()) {
+            let now = wall0.elapsed();
+            if let Some(wait) = due.checked_sub(now) {
                 std::thread::sleep(wait);
+            } else if now - due > Duration::from_secs_f64(period) {
+                late_ticks += 1;
             }
         }
         send_slice(&meas_pub, k, t, &sim.measurements())?;
@@ -509,6 +520,8 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
         wall_s: wall0.elapsed().as_secs_f64(),
         window_ticks: TIMING_WINDOW,
         window_rates,
+        missed,
+        late_ticks,
     };
     emit(
         Event::new(
