@@ -308,10 +308,20 @@ impl<'a> Encoder<'a> {
     pub fn message(&mut self, t: &'static Table, body: impl FnOnce(&mut Encoder<'_>)) -> &mut Self {
         let n = self.take(Kind::Message(t));
         encode_key(n, WireType::LengthDelimited, self.buf);
-        let mut inner = Vec::with_capacity(64);
-        body(&mut Encoder::new(&mut inner, t.fields));
-        encode_varint(inner.len() as u64, self.buf);
-        self.buf.extend_from_slice(&inner);
+        // The body is written in place after a one-byte length, the size of every length under
+        // 128 (the link's kinematics: 45 bytes); a longer body moves over for a longer varint.
+        // No buffer of its own: this runs twice per link per tick.
+        let at = self.buf.len();
+        self.buf.push(0);
+        body(&mut Encoder::new(self.buf, t.fields));
+        let len = self.buf.len() - at - 1;
+        if len < 0x80 {
+            self.buf[at] = len as u8;
+        } else {
+            let mut varint = Vec::with_capacity(10);
+            encode_varint(len as u64, &mut varint);
+            self.buf.splice(at..at + 1, varint);
+        }
         self
     }
 }
@@ -502,6 +512,30 @@ mod tests {
         assert!(!d.bool(5, true));
         let r = d.message(7).unwrap();
         assert_eq!([r.double(1), r.double(2), r.double(4)], [0.5, -1.0, 0.6]);
+    }
+
+    #[test]
+    fn a_nested_message_of_128_bytes_or_more_gets_a_two_byte_length() {
+        // 15 doubles of 9 bytes: 135, past the one-byte length written in place.
+        let mut buf = Vec::new();
+        Encoder::new(&mut buf, LINK.fields)
+            .double(1.0)
+            .double(0.5)
+            .double(0.5)
+            .bool(false)
+            .bool(true)
+            .message(&KINEMATICS, |e| {
+                for i in 0..15 {
+                    e.double(i as f64);
+                }
+            })
+            .message(&KINEMATICS, |e| {
+                e.double(-3.0);
+            });
+        let d = Decoded::parse(&buf).unwrap();
+        let sent = d.message(6).unwrap();
+        assert_eq!([sent.double(1), sent.double(15)], [0.0, 14.0]);
+        assert_eq!(d.message(7).unwrap().double(1), -3.0);
     }
 
     #[test]

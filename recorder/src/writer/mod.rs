@@ -118,8 +118,12 @@ pub struct LogWriter<W: Write + Seek> {
     schema_reference: u16,
     schema_error: u16,
     schema_link: u16,
-    vehicles: BTreeMap<VehicleId, VehicleChannels>,
+    /// Index = vehicle id.
+    vehicles: Vec<Option<VehicleChannels>>,
     links: BTreeMap<(VehicleId, VehicleId), u16>,
+    /// The links in the scenario's order, which is the channel's: the order a tick's links come
+    /// in, so that finding a link's channel is one comparison (`links` when it is not there).
+    link_order: Vec<((VehicleId, VehicleId), u16)>,
     events: u16,
     events_structured: u16,
     assignment: u16,
@@ -144,11 +148,19 @@ pub struct LogWriter<W: Write + Seek> {
     protobuf: BTreeSet<u16>,
     /// One diagnostics schema per law.
     diag_schemas: BTreeMap<String, u16>,
-    written: BTreeMap<u16, (u32, u64)>,
+    /// Index = channel id: the next sequence number, and the messages written.
+    written: Vec<(u32, u64)>,
     scene: SceneBuilder,
     ticks_written: u64,
     buf: Vec<u8>,
+    /// A tick's cars and agents, as indexes into its data, sorted by vehicle id (kept between
+    /// ticks: no allocation per tick).
+    order_cars: Vec<usize>,
+    order_agents: Vec<usize>,
 }
+
+/// Vehicle ids past this are refused: the writer's tables are indexed by vehicle id.
+const MAX_VEHICLE_ID: VehicleId = u16::MAX as VehicleId;
 
 impl LogWriter<BufWriter<File>> {
     /// Create (truncate) the file at `path` and write the log's header, metadata and channels.
@@ -264,8 +276,9 @@ impl<W: Write + Seek> LogWriter<W> {
             schema_reference: 0,
             schema_error: 0,
             schema_link: 0,
-            vehicles: BTreeMap::new(),
+            vehicles: Vec::new(),
             links: BTreeMap::new(),
+            link_order: Vec::new(),
             events: 0,
             events_structured: 0,
             assignment: 0,
@@ -287,10 +300,12 @@ impl<W: Write + Seek> LogWriter<W> {
             topic_of: BTreeMap::new(),
             protobuf: BTreeSet::new(),
             diag_schemas: BTreeMap::new(),
-            written: BTreeMap::new(),
+            written: Vec::new(),
             scene: SceneBuilder::new(scenario),
             ticks_written: 0,
             buf: Vec::with_capacity(1 << 16),
+            order_cars: Vec::new(),
+            order_agents: Vec::new(),
         };
         w.schema_state = w.proto_schema(proto::schema(&proto::STATE))?;
         w.schema_reference = w.proto_schema(proto::schema(&proto::REFERENCE))?;
@@ -303,7 +318,8 @@ impl<W: Write + Seek> LogWriter<W> {
             w.vehicle(id, simulated(scenario, id))?;
         }
         for (from, to) in scenario.links() {
-            w.link_channel(from, to)?;
+            let c = w.link_channel(from, to)?;
+            w.link_order.push(((from, to), c));
         }
         let log = w.schema(foxglove::LOG, foxglove::LOG_SCHEMA)?;
         w.events = w.channel(log, topics::EVENTS, BTreeMap::new())?;
@@ -383,31 +399,40 @@ impl<W: Write + Seek> LogWriter<W> {
             .add_channel(schema, topic, encoding, &metadata)
             .map_err(Error::mcap(&self.path))?;
         self.topic_of.insert(id, topic.into());
-        self.written.entry(id).or_insert((0, 0));
+        let i = usize::from(id);
+        if self.written.len() <= i {
+            self.written.resize(i + 1, (0, 0));
+        }
         Ok(id)
     }
 
     /// The channels of vehicle `id`, registering them on first use (a vehicle the scenario did
     /// not announce gets its channels when its first message arrives).
     fn vehicle(&mut self, id: VehicleId, car: bool) -> Result<VehicleChannels, Error> {
-        if let Some(v) = self.vehicles.get(&id).copied() {
-            if car && v.state.is_none() {
-                let name = vehicle_name(id);
-                let state = Some(self.channel(
-                    self.schema_state,
-                    &topics::state(&name),
-                    BTreeMap::new(),
-                )?);
-                let error = Some(self.channel(
-                    self.schema_error,
-                    &topics::error(&name),
-                    BTreeMap::new(),
-                )?);
-                let v = VehicleChannels { state, error, ..v };
-                self.vehicles.insert(id, v);
+        if let Some(Some(v)) = self.vehicles.get(id as usize).copied() {
+            if !car || v.state.is_some() {
                 return Ok(v);
             }
+            let name = vehicle_name(id);
+            let state = Some(self.channel(
+                self.schema_state,
+                &topics::state(&name),
+                BTreeMap::new(),
+            )?);
+            let error = Some(self.channel(
+                self.schema_error,
+                &topics::error(&name),
+                BTreeMap::new(),
+            )?);
+            let v = VehicleChannels { state, error, ..v };
+            self.vehicles[id as usize] = Some(v);
             return Ok(v);
+        }
+        if id > MAX_VEHICLE_ID {
+            return Err(Error::format(
+                &self.path,
+                format!("vehicle id {id}: the log takes ids up to {MAX_VEHICLE_ID}"),
+            ));
         }
         let name = vehicle_name(id);
         let law = self.law_for(id).to_string();
@@ -443,7 +468,10 @@ impl<W: Write + Seek> LogWriter<W> {
             diagnostics,
             error,
         };
-        self.vehicles.insert(id, v);
+        if self.vehicles.len() <= id as usize {
+            self.vehicles.resize(id as usize + 1, None);
+        }
+        self.vehicles[id as usize] = Some(v);
         Ok(v)
     }
 
@@ -481,7 +509,11 @@ impl<W: Write + Seek> LogWriter<W> {
 
     /// The header of the next message on `channel` at `ns`, counted as written.
     fn header(&mut self, channel: u16, ns: u64) -> MessageHeader {
-        let entry = self.written.entry(channel).or_insert((0, 0));
+        let i = usize::from(channel);
+        if self.written.len() <= i {
+            self.written.resize(i + 1, (0, 0));
+        }
+        let entry = &mut self.written[i];
         let header = MessageHeader {
             channel_id: channel,
             sequence: entry.0,
@@ -508,83 +540,11 @@ impl<W: Write + Seek> LogWriter<W> {
         let ns = d.tick * self.period_ns;
         self.ticks_written += 1;
         if d.tick.is_multiple_of(self.every) {
-            let mut cars: Vec<&TruthState> = d
-                .truth
-                .iter()
-                .filter(|s| s.flags & truth_flags::SIMULATED != 0)
-                .collect();
-            cars.sort_by_key(|s| s.vehicle);
-            for s in &cars {
-                let ch = self.vehicle(s.vehicle, true)?;
-                let msg = StateMsg {
-                    t: d.t,
-                    x: s.x,
-                    y: s.y,
-                    phi: s.phi,
-                    psi: s.psi,
-                    v: s.v,
-                    w: s.w,
-                    tau_cmd: s.tau_cmd,
-                    tau_applied: s.tau_applied,
-                    disturbance: s.disturbance,
-                    alive: s.flags & truth_flags::MOTORS_ON != 0,
-                    deadline_missed: s.flags & truth_flags::DEADLINE_MISSED != 0,
-                };
-                self.put_proto(ch.state.expect("a car has a state channel"), ns, |b| {
-                    msg.encode(b)
-                })?;
-            }
-            let mut agents: Vec<&AgentOutput> = d.agents.iter().collect();
-            agents.sort_by_key(|a| a.vehicle);
-            for a in agents {
-                let car = cars.iter().find(|s| s.vehicle == a.vehicle);
-                let ch = self.vehicle(a.vehicle, car.is_some())?;
-                let [x, y, heading] = a.reference;
-                let reference = ReferenceMsg {
-                    t: d.t,
-                    x,
-                    y,
-                    heading,
-                };
-                self.put_proto(ch.reference, ns, |b| reference.encode(b))?;
-                // The schema names every entry of `diag` (diag_keys); only the used ones are sent.
-                let n = (a.n_diag as usize).min(a.diag.len());
-                self.put_proto(ch.diagnostics, ns, |b| {
-                    DiagnosticsMsg::encode_parts(
-                        b,
-                        d.t,
-                        a.state.health,
-                        a.state.fault_estimate,
-                        a.state.slot,
-                        a.tau,
-                        a.motors_on != 0,
-                        &a.diag[..n],
-                    )
-                })?;
-                if let (Some(s), Some(ech)) = (car, ch.error) {
-                    let (ex, ey) = (s.x - x, s.y - y);
-                    let error = ErrorMsg {
-                        t: d.t,
-                        ex,
-                        ey,
-                        distance: ex.hypot(ey),
-                    };
-                    self.put_proto(ech, ns, |b| error.encode(b))?;
-                }
-            }
-            for l in d.links {
-                let ch = self.link_channel(l.from, l.to)?;
-                let msg = LinkMsg {
-                    t: d.t,
-                    delta: l.delta,
-                    delta_mean: l.delta_mean,
-                    faded: l.faded != 0,
-                    valid: l.valid != 0,
-                    sent: Kinematics::from(&l.sent),
-                    received: Kinematics::from(&l.received),
-                };
-                self.put_proto(ch, ns, |b| msg.encode(b))?;
-            }
+            let mut cars = std::mem::take(&mut self.order_cars);
+            let mut agents = std::mem::take(&mut self.order_agents);
+            let r = self.write_per_tick(d, ns, &mut cars, &mut agents);
+            (self.order_cars, self.order_agents) = (cars, agents);
+            r?;
         }
         if d.tick.is_multiple_of(self.plot_every) && !d.agents.is_empty() {
             self.put_plot(ns, d)?;
@@ -603,11 +563,105 @@ impl<W: Write + Seek> LogWriter<W> {
         Ok(())
     }
 
+    /// The per-tick topics of one tick; `cars` and `agents` are scratch space for their order.
+    fn write_per_tick(
+        &mut self,
+        d: &TickData<'_>,
+        ns: u64,
+        cars: &mut Vec<usize>,
+        agents: &mut Vec<usize>,
+    ) -> Result<(), Error> {
+        cars.clear();
+        cars.extend(
+            (0..d.truth.len()).filter(|&i| d.truth[i].flags & truth_flags::SIMULATED != 0),
+        );
+        // The plant's truth is indexed by vehicle id, so this sort finds it sorted.
+        cars.sort_by_key(|&i| d.truth[i].vehicle);
+        for &i in cars.iter() {
+            let s = &d.truth[i];
+            let ch = self.vehicle(s.vehicle, true)?;
+            let msg = StateMsg {
+                t: d.t,
+                x: s.x,
+                y: s.y,
+                phi: s.phi,
+                psi: s.psi,
+                v: s.v,
+                w: s.w,
+                tau_cmd: s.tau_cmd,
+                tau_applied: s.tau_applied,
+                disturbance: s.disturbance,
+                alive: s.flags & truth_flags::MOTORS_ON != 0,
+                deadline_missed: s.flags & truth_flags::DEADLINE_MISSED != 0,
+            };
+            self.put_proto(ch.state.expect("a car has a state channel"), ns, |b| {
+                msg.encode(b)
+            })?;
+        }
+        agents.clear();
+        agents.extend(0..d.agents.len());
+        agents.sort_by_key(|&i| d.agents[i].vehicle);
+        for &i in agents.iter() {
+            let a = &d.agents[i];
+            let car = car_of(d.truth, cars, a.vehicle);
+            let ch = self.vehicle(a.vehicle, car.is_some())?;
+            let [x, y, heading] = a.reference;
+            let reference = ReferenceMsg {
+                t: d.t,
+                x,
+                y,
+                heading,
+            };
+            self.put_proto(ch.reference, ns, |b| reference.encode(b))?;
+            // The schema names every entry of `diag` (diag_keys); only the used ones are sent.
+            let n = (a.n_diag as usize).min(a.diag.len());
+            self.put_proto(ch.diagnostics, ns, |b| {
+                DiagnosticsMsg::encode_parts(
+                    b,
+                    d.t,
+                    a.state.health,
+                    a.state.fault_estimate,
+                    a.state.slot,
+                    a.tau,
+                    a.motors_on != 0,
+                    &a.diag[..n],
+                )
+            })?;
+            if let (Some(s), Some(ech)) = (car, ch.error) {
+                let (ex, ey) = (s.x - x, s.y - y);
+                let error = ErrorMsg {
+                    t: d.t,
+                    ex,
+                    ey,
+                    distance: ex.hypot(ey),
+                };
+                self.put_proto(ech, ns, |b| error.encode(b))?;
+            }
+        }
+        for (i, l) in d.links.iter().enumerate() {
+            let ch = match self.link_order.get(i) {
+                Some(&(key, c)) if key == (l.from, l.to) => c,
+                _ => self.link_channel(l.from, l.to)?,
+            };
+            let msg = LinkMsg {
+                t: d.t,
+                delta: l.delta,
+                delta_mean: l.delta_mean,
+                faded: l.faded != 0,
+                valid: l.valid != 0,
+                sent: Kinematics::from(&l.sent),
+                received: Kinematics::from(&l.received),
+            };
+            self.put_proto(ch, ns, |b| msg.encode(b))?;
+        }
+        Ok(())
+    }
+
     /// Messages written so far, per topic (every registered topic, zero included).
     pub fn counts(&self) -> BTreeMap<String, u64> {
-        self.written
+        self.topic_of
             .iter()
-            .map(|(c, (_, n))| (self.topic_of[c].clone(), *n))
+            .map(|(c, topic)| (topic.clone(), self.written[usize::from(*c)].1))
             .collect()
     }
 
@@ -654,5 +708,14 @@ impl<W: Write + Seek> LogWriter<W> {
         let mut w = self.mcap.into_inner();
         w.flush().map_err(Error::io(&path))?;
         Ok((summary, w))
+    }
+}
+
+/// The simulated car `vehicle` among a tick's `cars` (indexes into `truth`): where the plant puts
+/// it, at index `vehicle`, else searched for (linear in the team only when that fails).
+fn car_of<'a>(truth: &'a [TruthState], cars: &[usize], vehicle: VehicleId) -> Option<&'a TruthState> {
+    match truth.get(vehicle as usize) {
+        Some(s) if s.vehicle == vehicle && s.flags & truth_flags::SIMULATED != 0 => Some(s),
+        _ => cars.iter().map(|&i| &truth[i]).find(|s| s.vehicle == vehicle),
     }
 }
