@@ -41,6 +41,17 @@ pub enum Kind {
     Message(&'static Table),
 }
 
+impl Kind {
+    /// `self == other`, the tables of nested messages compared by address first: the encoder
+    /// checks every field it writes, and a deep comparison compares every field name.
+    fn is(self, other: Kind) -> bool {
+        match (self, other) {
+            (Kind::Message(a), Kind::Message(b)) => std::ptr::eq(a, b) || a == b,
+            (a, b) => a == b,
+        }
+    }
+}
+
 /// One field: its name and kind; its number is its position in the table plus one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Field {
@@ -260,7 +271,7 @@ impl<'a> Encoder<'a> {
     fn take(&mut self, kind: Kind) -> u32 {
         let expected = self.fields.get(self.next).map_or(Kind::Double, |f| f.kind);
         assert!(
-            expected == kind,
+            expected.is(kind),
             "protobuf field {} ({:?}) written as {kind:?}",
             self.next + 1,
             self.fields.get(self.next).map(|f| f.name)
@@ -269,10 +280,20 @@ impl<'a> Encoder<'a> {
         self.next as u32
     }
 
+    /// A field's key: one byte for fields 1…15 (every fixed field, and the first named
+    /// diagnostics), as `encode_key` would write it, without its general varint loop.
+    fn key(&mut self, n: u32, wire: WireType) {
+        if n < 16 {
+            self.buf.push(((n << 3) | wire as u32) as u8);
+        } else {
+            encode_key(n, wire, self.buf);
+        }
+    }
+
     /// A `double`.
     pub fn double(&mut self, v: f64) -> &mut Self {
         let n = self.take(Kind::Double);
-        encode_key(n, WireType::SixtyFourBit, self.buf);
+        self.key(n, WireType::SixtyFourBit);
         self.buf.extend_from_slice(&v.to_le_bytes());
         self
     }
@@ -280,7 +301,7 @@ impl<'a> Encoder<'a> {
     /// A `bool`.
     pub fn bool(&mut self, v: bool) -> &mut Self {
         let n = self.take(Kind::Bool);
-        encode_key(n, WireType::Varint, self.buf);
+        self.key(n, WireType::Varint);
         self.buf.push(u8::from(v));
         self
     }
@@ -288,7 +309,7 @@ impl<'a> Encoder<'a> {
     /// An `int32` (negative values take ten bytes, as protobuf's int32 does).
     pub fn int32(&mut self, v: i32) -> &mut Self {
         let n = self.take(Kind::Int32);
-        encode_key(n, WireType::Varint, self.buf);
+        self.key(n, WireType::Varint);
         encode_varint(i64::from(v) as u64, self.buf);
         self
     }
@@ -296,7 +317,7 @@ impl<'a> Encoder<'a> {
     /// A packed `repeated double`.
     pub fn doubles(&mut self, v: &[f64]) -> &mut Self {
         let n = self.take(Kind::Doubles);
-        encode_key(n, WireType::LengthDelimited, self.buf);
+        self.key(n, WireType::LengthDelimited);
         encode_varint((v.len() * 8) as u64, self.buf);
         for x in v {
             self.buf.extend_from_slice(&x.to_le_bytes());
@@ -307,7 +328,7 @@ impl<'a> Encoder<'a> {
     /// A nested message of table `t`, written by `body`.
     pub fn message(&mut self, t: &'static Table, body: impl FnOnce(&mut Encoder<'_>)) -> &mut Self {
         let n = self.take(Kind::Message(t));
-        encode_key(n, WireType::LengthDelimited, self.buf);
+        self.key(n, WireType::LengthDelimited);
         // The body is written in place after a one-byte length, the size of every length under
         // 128 (the link's kinematics: 45 bytes); a longer body moves over for a longer varint.
         // No buffer of its own: this runs twice per link per tick.
@@ -536,6 +557,22 @@ mod tests {
         let sent = d.message(6).unwrap();
         assert_eq!([sent.double(1), sent.double(15)], [0.0, 14.0]);
         assert_eq!(d.message(7).unwrap().double(1), -3.0);
+    }
+
+    #[test]
+    fn keys_are_written_as_prost_writes_them() {
+        for n in 1..40u32 {
+            for wire in [
+                WireType::Varint,
+                WireType::SixtyFourBit,
+                WireType::LengthDelimited,
+            ] {
+                let (mut ours, mut prost) = (Vec::new(), Vec::new());
+                Encoder::new(&mut ours, &[]).key(n, wire);
+                encode_key(n, wire, &mut prost);
+                assert_eq!(ours, prost, "field {n}, {wire:?}");
+            }
+        }
     }
 
     #[test]

@@ -414,16 +414,10 @@ impl<W: Write + Seek> LogWriter<W> {
                 return Ok(v);
             }
             let name = vehicle_name(id);
-            let state = Some(self.channel(
-                self.schema_state,
-                &topics::state(&name),
-                BTreeMap::new(),
-            )?);
-            let error = Some(self.channel(
-                self.schema_error,
-                &topics::error(&name),
-                BTreeMap::new(),
-            )?);
+            let state =
+                Some(self.channel(self.schema_state, &topics::state(&name), BTreeMap::new())?);
+            let error =
+                Some(self.channel(self.schema_error, &topics::error(&name), BTreeMap::new())?);
             let v = VehicleChannels { state, error, ..v };
             self.vehicles[id as usize] = Some(v);
             return Ok(v);
@@ -572,9 +566,7 @@ impl<W: Write + Seek> LogWriter<W> {
         agents: &mut Vec<usize>,
     ) -> Result<(), Error> {
         cars.clear();
-        cars.extend(
-            (0..d.truth.len()).filter(|&i| d.truth[i].flags & truth_flags::SIMULATED != 0),
-        );
+        cars.extend((0..d.truth.len()).filter(|&i| d.truth[i].flags & truth_flags::SIMULATED != 0));
         // The plant's truth is indexed by vehicle id, so this sort finds it sorted.
         cars.sort_by_key(|&i| d.truth[i].vehicle);
         for &i in cars.iter() {
@@ -713,9 +705,16 @@ impl<W: Write + Seek> LogWriter<W> {
 
 /// The simulated car `vehicle` among a tick's `cars` (indexes into `truth`): where the plant puts
 /// it, at index `vehicle`, else searched for (linear in the team only when that fails).
-fn car_of<'a>(truth: &'a [TruthState], cars: &[usize], vehicle: VehicleId) -> Option<&'a TruthState> {
+fn car_of<'a>(
+    truth: &'a [TruthState],
+    cars: &[usize],
+    vehicle: VehicleId,
+) -> Option<&'a TruthState> {
     match truth.get(vehicle as usize) {
         Some(s) if s.vehicle == vehicle && s.flags & truth_flags::SIMULATED != 0 => Some(s),
-        _ => cars.iter().map(|&i| &truth[i]).find(|s| s.vehicle == vehicle),
+        _ => cars
+            .iter()
+            .map(|&i| &truth[i])
+            .find(|s| s.vehicle == vehicle),
     }
 }
