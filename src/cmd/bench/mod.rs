@@ -197,15 +197,20 @@ struct Realtime {
 }
 
 impl Realtime {
-    fn of(f: &launch::Finished, ticks: u64) -> Self {
-        let wall_s = f.wall.as_secs_f64().max(1e-9);
-        let total: f64 = f.cpu_s.iter().map(|(_, c)| c).sum();
-        let busiest = f
-            .cpu_s
+    /// The numbers of a run of `ticks` ticks that took `wall_s` and whose processes used `cpu_s`
+    /// (name, user + system s), with the plant's `timing`.
+    fn of(
+        ticks: u64,
+        wall_s: f64,
+        cpu_s: &[(String, f64)],
+        timing: Option<&plant::process::Timing>,
+    ) -> Self {
+        let wall_s = wall_s.max(1e-9);
+        let total: f64 = cpu_s.iter().map(|(_, c)| c).sum();
+        let busiest = cpu_s
             .iter()
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map_or((String::new(), 0.0), |(n, c)| (n.clone(), c / wall_s));
-        let timing = f.timing.as_ref();
         Self {
             ticks,
             late_ticks: timing.map_or(0, |t| t.late_ticks),
@@ -290,7 +295,12 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
             let f = launch::launch(short, &dir.join("realtime.mcap"), &rt)?;
             busy.set(false);
             launch::outcome(&f)?;
-            Some(Realtime::of(&f, short.ticks()))
+            Some(Realtime::of(
+                short.ticks(),
+                f.wall.as_secs_f64(),
+                &f.cpu_s,
+                f.timing.as_ref(),
+            ))
         } else {
             None
         };
@@ -444,4 +454,24 @@ fn table(rows: &[Row], a: &Args) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fleets_cpu_is_every_process_over_the_wall_time() {
+        let cpu = [("plant".to_string(), 0.5), ("recorder".to_string(), 1.5)];
+        let timing = plant::process::Timing {
+            missed: 3,
+            late_ticks: 7,
+            ..Default::default()
+        };
+        let r = Realtime::of(2000, 2.0, &cpu, Some(&timing));
+        assert!((r.cores - 1.0).abs() < 1e-12);
+        assert_eq!(r.busiest.0, "recorder");
+        assert!((r.busiest.1 - 0.75).abs() < 1e-12);
+        assert_eq!((r.missed, r.late_ticks, r.ticks), (3, 7, 2000));
+    }
 }
