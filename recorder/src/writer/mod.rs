@@ -399,11 +399,17 @@ impl<W: Write + Seek> LogWriter<W> {
             .add_channel(schema, topic, encoding, &metadata)
             .map_err(Error::mcap(&self.path))?;
         self.topic_of.insert(id, topic.into());
-        let i = usize::from(id);
+        self.written_on(id);
+        Ok(id)
+    }
+
+    /// The entry of `written` for `channel`, made on first use.
+    fn written_on(&mut self, channel: u16) -> &mut (u32, u64) {
+        let i = usize::from(channel);
         if self.written.len() <= i {
             self.written.resize(i + 1, (0, 0));
         }
-        Ok(id)
+        &mut self.written[i]
     }
 
     /// The channels of vehicle `id`, registering them on first use (a vehicle the scenario did
@@ -503,11 +509,7 @@ impl<W: Write + Seek> LogWriter<W> {
 
     /// The header of the next message on `channel` at `ns`, counted as written.
     fn header(&mut self, channel: u16, ns: u64) -> MessageHeader {
-        let i = usize::from(channel);
-        if self.written.len() <= i {
-            self.written.resize(i + 1, (0, 0));
-        }
-        let entry = &mut self.written[i];
+        let entry = self.written_on(channel);
         let header = MessageHeader {
             channel_id: channel,
             sequence: entry.0,
