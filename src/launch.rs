@@ -5,7 +5,7 @@
 //! iceoryx2 prefix; the launcher watches them, and whatever happens — a normal end, a dead child,
 //! Ctrl-C — it waits for the recorder to finish the log and removes the run's shared memory.
 //!
-//! A child that dies (a crash, `kill -9`, a scheduled `[[crashes]]` entry) is one of two cases:
+//! A child that dies (a crash, `kill -9`, a scheduled `[[crashes]]` entry) is one of three cases:
 //!
 //! - *an agent or the channel* while the plant runs: a fault of the fleet, not of the run. The
 //!   others learn it through the bus's liveness and carry on; the launcher warns and lists it
@@ -16,6 +16,9 @@
 //!   the launcher recovers it ([`crate::outlog`]), keeping every complete chunk, with an
 //!   `/events` note naming the recorder. Either way the run fails (exit 1) with a message naming
 //!   the dead process.
+//! - *the viewer* (`--live`): no part of the run. The launcher says why it failed (its last
+//!   `fleet: error:` line), removes what a killed one left on the bus (its full queues would
+//!   stall the fleet's blocking sends), and the run goes on; the log is the same.
 //!
 //! A recorder that ends early by itself (SIGINT or SIGTERM to it alone) finishes what it holds;
 //! the run cannot be recorded any further, so the others are stopped and the run fails.
@@ -143,6 +146,8 @@ pub struct Finished {
     pub held: Held,
     /// Ticks the run has.
     pub ticks: u64,
+    /// What the live view did, when it ran and ended well.
+    pub live: Option<recorder::live::LiveSummary>,
 }
 
 struct Proc {
@@ -212,6 +217,10 @@ pub struct LaunchOptions {
     pub quiet: bool,
     /// Permission bits of the log (`--log-mode`); `None`: `recorder::logfile::PRIVATE`, 0600.
     pub log_mode: Option<u32>,
+    /// Serve the run live at this address (`--live`): a `fleet viewer` process.
+    pub live: Option<std::net::SocketAddr>,
+    /// Show a progress bar on the terminal (`fleet::progress`).
+    pub progress: bool,
 }
 
 impl LaunchOptions {
@@ -361,6 +370,21 @@ fn supervise(
         summary_file.to_string_lossy().to_string(),
     ];
     procs.push(spawner.spawn("recorder", &rec_args, "recorder")?);
+    let live_file = run_dir.join("viewer-summary.json");
+    // The live view is no part of the run: whatever becomes of it, the run goes on.
+    let viewer = match opts.live {
+        Some(addr) => {
+            let args = [
+                "--addr".into(),
+                addr.to_string(),
+                "--summary".into(),
+                live_file.to_string_lossy().to_string(),
+            ];
+            procs.push(spawner.spawn("viewer", &args, "viewer")?);
+            Some(procs.len() - 1)
+        }
+        None => None,
+    };
     procs.push(spawner.spawn("channel", &[], "channel")?);
     for id in s.vehicle_ids() {
         let name = vehicle_name(id);
@@ -378,6 +402,14 @@ fn supervise(
     ];
     if opts.realtime {
         plant_extra.push("--realtime".to_string());
+    }
+    let mut progress = None;
+    if opts.progress {
+        let file = run_dir.join("plant-progress");
+        fs::write(&file, 0u64.to_le_bytes())?;
+        plant_extra.push("--progress".to_string());
+        plant_extra.push(file.to_string_lossy().to_string());
+        progress = Some(fleet::progress::Progress::new(s, file));
     }
     procs.push(spawner.spawn("plant", &plant_extra, "plant")?);
 
@@ -405,6 +437,17 @@ fn supervise(
                 continue;
             }
             let st = p.status.expect("just reaped");
+            if Some(i) == viewer {
+                if !st.success() {
+                    remove_dead(prefix, "viewer");
+                    let why = last_error(&p.stderr_tail());
+                    eprintln!(
+                        "fleet: warning: the live view {}{why}; the run goes on without it",
+                        describe(st)
+                    );
+                }
+                continue;
+            }
             // Once the run is ending, processes end as they may.
             if failure.is_some() || signal.is_some() {
                 continue;
@@ -433,13 +476,7 @@ fn supervise(
                 failure = Some(format!("the recorder {} during the run", describe(st)));
             } else if i == plant {
                 // Its own last word says why, when it had one (an error, not a signal).
-                let why = p
-                    .stderr_tail()
-                    .lines()
-                    .rev()
-                    .find_map(|l| l.strip_prefix("fleet: error: ").map(str::to_string))
-                    .map(|w| format!(": {w}"))
-                    .unwrap_or_default();
+                let why = last_error(&p.stderr_tail());
                 failure = Some(format!(
                     "the plant {}{why} (the recorder ended the log at its last tick)",
                     describe(st)
@@ -471,6 +508,15 @@ fn supervise(
         }
         if plant_done.is_none() && procs[plant].status.is_some_and(|s| s.success()) {
             plant_done = Some(Instant::now());
+        }
+        // The viewer ends with the plant's last tick; one that lingers is told to, no failure.
+        if let (Some(v), Some(t)) = (viewer, plant_done) {
+            if t.elapsed() > kill_after {
+                procs[v].signal(libc::SIGTERM);
+            }
+            if t.elapsed() > 2 * kill_after {
+                procs[v].signal(libc::SIGKILL);
+            }
         }
         if failure.is_none()
             && stop_others.is_none()
@@ -519,7 +565,13 @@ fn supervise(
                 }
             }
         }
+        if let Some(p) = &mut progress {
+            p.update();
+        }
         std::thread::sleep(Duration::from_millis(2));
+    }
+    if let Some(p) = progress {
+        p.finish();
     }
     if failure.is_some() && signal.is_none() && !opts.quiet {
         for p in &procs {
@@ -594,7 +646,28 @@ fn supervise(
         timing,
         held,
         ticks: s.ticks(),
+        live: fs::read(&live_file)
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok()),
     })
+}
+
+/// Remove what the dead process whose node is `name` left on the bus. A killed viewer's queues
+/// would otherwise stay subscribed, fill, and stall the fleet's blocking sends for good.
+fn remove_dead(prefix: &str, name: &str) {
+    if let Ok(config) = plant::bus::Bus::config(prefix) {
+        plant::bus::remove_dead_node(&config, name);
+    }
+}
+
+/// A process's own last word on why it failed (its `fleet: error:` line), as ": why".
+fn last_error(stderr: &str) -> String {
+    stderr
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("fleet: error: "))
+        .map(|w| format!(": {w}"))
+        .unwrap_or_default()
 }
 
 /// How the recorder says its recording ended, once it has put the log in place.

@@ -40,6 +40,9 @@ mod soak;
 // The log is the whole run or the run says it is not: the recorder stopped, asked to stop or dead
 // before it wrote; --out a device, a directory, a read-only place; bounded readers; file modes.
 mod recording;
+// `fleet run --live`: a Foxglove WebSocket client gets the log's topics and messages as the run
+// goes; a client that stops reading changes nothing in the log but /events. Two 6.5 s runs.
+mod live;
 // Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
 // plain `cargo test`; tests/run.sh runs it on its own).
 mod foxglove;

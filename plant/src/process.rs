@@ -56,7 +56,14 @@ use crate::{Scenario, Sim};
 pub struct Options {
     /// Sleep so that tick k starts no earlier than k T_c after the first.
     pub realtime: bool,
+    /// A file whose first 8 bytes get the tick under way (little-endian u64) every
+    /// [`PROGRESS_EVERY`] ticks, for the launcher's progress bar; none when nobody watches.
+    pub progress: Option<std::path::PathBuf>,
 }
+
+/// Ticks between two writes of [`Options::progress`]: a write(2) per 100 ticks is lost in the
+/// lock-step's wake-ups.
+pub const PROGRESS_EVERY: u64 = 100;
 
 /// What a finished run looked like from the plant.
 #[derive(Debug, Clone)]
@@ -222,6 +229,10 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let mut channel_dead = false;
     // The channel missed a deadline and has not delivered a tick in time since.
     let mut channel_late = false;
+    let progress = opts
+        .progress
+        .as_ref()
+        .and_then(|p| std::fs::OpenOptions::new().write(true).open(p).ok());
     for k in 0..ticks {
         if k > 0 && k.is_multiple_of(TIMING_WINDOW) {
             let now = Instant::now();
@@ -229,6 +240,13 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             window0 = now;
         }
         crash.check(k);
+        if let Some(f) = &progress
+            && k.is_multiple_of(PROGRESS_EVERY)
+        {
+            use std::os::unix::fs::FileExt;
+            // Only a progress bar: a failed write costs it an update, never the run.
+            let _ = f.write_at(&k.to_le_bytes(), 0);
+        }
         let t = sim.t();
         if opts.realtime {
             let due = Duration::from_secs_f64(k as f64 * period);

@@ -162,6 +162,17 @@ impl Collector {
             .insert((a.tick, a.solver, self.arrivals), *a);
     }
 
+    /// For a reader that joined a run under way (the live view), once, when its first truth has
+    /// come: start at the tick after it, the first one whose every part was sent after it had
+    /// subscribed (if it subscribed to the agents' outputs before the truth), so that the ticks
+    /// before count neither as written nor as lost.
+    pub fn join_late(&mut self) {
+        if let Some(k) = self.newest_truth {
+            self.next = k + 1;
+            self.buckets.retain(|&t, _| t > k);
+        }
+    }
+
     /// Whether truth has arrived at all.
     pub fn started(&self) -> bool {
         self.newest_truth.is_some()

@@ -33,6 +33,14 @@ pub enum Error {
         /// What it is instead ("a character device", "a directory", …).
         what: &'static str,
     },
+    /// The live view could not serve at `addr` (the address is taken, not this machine's, …).
+    #[error("live view on {addr}: {message}")]
+    Live {
+        /// The address asked for.
+        addr: String,
+        /// The WebSocket server's words.
+        message: String,
+    },
     /// The file is a valid MCAP but not a fleet log (missing metadata, a message that is not
     /// the JSON its topic promises, …).
     #[error("{path}: {message}")]

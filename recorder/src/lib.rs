@@ -22,6 +22,8 @@
 //! - [`layout::layout`] is the Foxglove layout made for a run (`fleet layout`, and beside every
 //!   log `fleet run` writes): 3D, errors, fault estimates beside the injected faults, δ, the
 //!   law's internals and the events, fitted to the team and the run's laws.
+//! - [`live::run`] is the live view (`fleet run --live`): another reader of the bus that
+//!   serves the same topics to Foxglove over its WebSocket protocol while the run goes on.
 //! - [`logfile`] is the log as a file: written as a hidden partial file beside its target and
 //!   renamed into place once finished, 0600 unless asked otherwise; read only if it is a
 //!   regular file, and no further than its size.
@@ -47,6 +49,7 @@ pub mod error;
 pub mod foxglove;
 pub mod laws;
 pub mod layout;
+pub mod live;
 pub mod logfile;
 pub mod process;
 pub mod proto;

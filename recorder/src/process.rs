@@ -72,13 +72,15 @@ const MAX_PENDING: usize = 2 * FORCE_LAG_TICKS as usize;
 
 type Sub<P, H> = Subscriber<Ipc, P, H>;
 
-struct Subs {
-    truth: Sub<[TruthState], TickHeader>,
-    agents: Sub<AgentOutput, ()>,
-    links: Sub<[LinkSample], TickHeader>,
-    events: Sub<Event, ()>,
-    assignment: Sub<Assignment, ()>,
-    agents_per_tick: usize,
+/// The recorder's subscribers; the live view ([`crate::live`]) reads through them too.
+pub(crate) struct Subs {
+    pub(crate) truth: Sub<[TruthState], TickHeader>,
+    pub(crate) agents: Sub<AgentOutput, ()>,
+    /// None for the live view: the links service has no subscriber slot to spare for it.
+    pub(crate) links: Option<Sub<[LinkSample], TickHeader>>,
+    pub(crate) events: Sub<Event, ()>,
+    pub(crate) assignment: Sub<Assignment, ()>,
+    pub(crate) agents_per_tick: usize,
 }
 
 fn recv_err(service: &str) -> impl FnOnce(iceoryx2::port::ReceiveError) -> BusError + '_ {
@@ -112,7 +114,10 @@ impl Subs {
                     n += 1;
                 }
             }
-            if links && let Some(s) = self.links.receive().map_err(recv_err("links"))? {
+            if links
+                && let Some(l) = &self.links
+                && let Some(s) = l.receive().map_err(recv_err("links"))?
+            {
                 let h = *s.user_header();
                 c.add_links(h.tick, h.t, s.payload());
                 n += 1;
@@ -127,7 +132,7 @@ impl Subs {
 
     /// Move everything waiting into the collector, unbounded: truth, then agents, then links,
     /// then events (last, so that an event sent before a tick's last part is seen with it).
-    fn drain(&self, c: &mut Collector, events_only: bool) -> Result<usize, BusError> {
+    pub(crate) fn drain(&self, c: &mut Collector, events_only: bool) -> Result<usize, BusError> {
         let mut n = 0;
         if !events_only {
             while let Some(s) = self.truth.receive().map_err(recv_err("truth"))? {
@@ -139,7 +144,9 @@ impl Subs {
                 c.add_agent(s.payload());
                 n += 1;
             }
-            while let Some(s) = self.links.receive().map_err(recv_err("links"))? {
+            while let Some(l) = &self.links
+                && let Some(s) = l.receive().map_err(recv_err("links"))?
+            {
                 let h = *s.user_header();
                 c.add_links(h.tick, h.t, s.payload());
                 n += 1;
@@ -184,7 +191,11 @@ pub fn run(
         truth: Ports::subscriber(&ports.truth, RECORDER_BUFFER, "truth")?,
         // Twice the truth's queue: see "Back-pressure" in the module documentation.
         agents: Ports::subscriber(&ports.agent_output, 2 * RECORDER_BUFFER, "agent output")?,
-        links: Ports::subscriber(&ports.links, 2 * RECORDER_BUFFER, "links")?,
+        links: Some(Ports::subscriber(
+            &ports.links,
+            2 * RECORDER_BUFFER,
+            "links",
+        )?),
         events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
         assignment: Ports::subscriber(&ports.assignment, RECORDER_BUFFER, "formation/assignment")?,
         agents_per_tick: scenario.n_followers() + 1,
@@ -208,6 +219,9 @@ pub fn run(
         Ok(end) => *end,
         Err(_) => End::BusError,
     };
+    if end == End::Complete {
+        wait_for_viewer(&bus, &ports, &subs, &mut c);
+    }
     // A last look at the queues, then everything held goes to the file.
     if end != End::BusError {
         let _ = subs.drain(&mut c, false);
@@ -270,11 +284,23 @@ pub fn run(
 /// of every run whose recorder was paused (SIGSTOP, a debugger, a suspended terminal), and the
 /// fleet ran on unrecorded. iceoryx2 keeps the last signal until it is asked for, so asking
 /// again tells a termination request from any other signal.
-fn stop_requested(bus: &Bus, d: Duration) -> bool {
+pub(crate) fn stop_requested(bus: &Bus, d: Duration) -> bool {
     match bus.node.wait(d) {
         Ok(()) => false,
         Err(NodeWaitFailure::TerminationRequest) => true,
         Err(NodeWaitFailure::Interrupt) => bus.node.wait(Duration::ZERO).is_err(),
+    }
+}
+
+/// The live view ([`crate::live`]) reports what it served on `/events` after the plant's end,
+/// just before it leaves: wait for that, at most [`END_GRACE`], while another reader of the truth
+/// (the viewer: the service has room for one besides the recorder) is still there.
+fn wait_for_viewer(bus: &Bus, ports: &Ports, subs: &Subs, c: &mut Collector) {
+    let since = Instant::now();
+    while ports.truth.dynamic_config().number_of_subscribers() > 1 && since.elapsed() < END_GRACE {
+        if subs.drain(c, true).is_err() || stop_requested(bus, IDLE_WAIT) {
+            break;
+        }
     }
 }
 

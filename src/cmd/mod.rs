@@ -77,6 +77,9 @@ enum Command {
     /// Role: the recorder process of a run.
     #[command(hide = true)]
     Recorder(roles::RecorderArgs),
+    /// Role: the live view of a run (`fleet run --live`).
+    #[command(hide = true)]
+    Viewer(roles::ViewerArgs),
     /// Role: one vehicle's controller.
     #[command(hide = true)]
     Agent(roles::AgentArgs),
@@ -150,6 +153,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Plant(a) => roles::plant(a),
         Command::Channel(a) => roles::channel(a),
         Command::Recorder(a) => roles::recorder(a),
+        Command::Viewer(a) => roles::viewer(a),
         Command::Agent(a) => roles::agent(a),
         Command::BenchAgent(a) => bench::agent(a),
     }

@@ -1,4 +1,5 @@
-//! The process roles of a run (`fleet plant`, `fleet channel`, `fleet recorder`, `fleet agent`).
+//! The process roles of a run (`fleet plant`, `fleet channel`, `fleet recorder`, `fleet viewer`,
+//! `fleet agent`).
 //! Each reads the resolved scenario the launcher wrote and calls its crate's `run`; the
 //! recorder's also gets the run's laws from the agents' catalogue ([`crate::laws::of`]), which
 //! it cannot ask the agents for itself. Each holds a [`LastOut`] for its whole life: a run whose
@@ -33,6 +34,9 @@ pub struct PlantArgs {
     /// Write the plant's wall-clock pace (JSON, `plant::process::Timing`) here at the end.
     #[arg(long)]
     timing: Option<PathBuf>,
+    /// Keep the tick under way in this (existing) file, for the launcher's progress bar.
+    #[arg(long)]
+    progress: Option<PathBuf>,
 }
 
 /// Flags of the recorder.
@@ -47,6 +51,19 @@ pub struct RecorderArgs {
     #[arg(long, value_parser = crate::outlog::parse_mode, default_value = "600")]
     log_mode: u32,
     /// Write the recording's summary (JSON, `recorder::Summary`) here once the log is in place.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+}
+
+/// Flags of the live view.
+#[derive(clap::Args, Debug)]
+pub struct ViewerArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Where to serve the Foxglove WebSocket protocol.
+    #[arg(long)]
+    addr: std::net::SocketAddr,
+    /// Write what the live view did (JSON, `recorder::live::LiveSummary`) here at the end.
     #[arg(long)]
     summary: Option<PathBuf>,
 }
@@ -74,6 +91,7 @@ pub fn plant(a: PlantArgs) -> Result<i32> {
         &s,
         &plant::process::Options {
             realtime: a.realtime,
+            progress: a.progress,
         },
     )?;
     if let Some(path) = &a.timing {
@@ -100,6 +118,17 @@ pub fn recorder(a: RecorderArgs) -> Result<i32> {
         &a.out,
         a.log_mode,
     )?;
+    if let Some(path) = &a.summary {
+        std::fs::write(path, serde_json::to_vec(&summary)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(0)
+}
+
+pub fn viewer(a: ViewerArgs) -> Result<i32> {
+    let _last = LastOut::new(&a.common.prefix);
+    let s = read(&a.common.scenario)?;
+    let summary = recorder::live::run(&a.common.prefix, &s, &crate::laws::of(&s), a.addr)?;
     if let Some(path) = &a.summary {
         std::fs::write(path, serde_json::to_vec(&summary)?)
             .with_context(|| format!("writing {}", path.display()))?;

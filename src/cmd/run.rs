@@ -1,5 +1,7 @@
 //! `fleet run [SCENARIO]`: run a scenario as real processes, write the Foxglove layout beside its
 //! log, and print its report (a table, or `--json`), its `[expect]` verdict and the log's path.
+//! With `--live` the run is served to Foxglove as it goes (`recorder::live`); on a terminal it
+//! shows a progress bar (`fleet::progress`).
 
 use std::path::PathBuf;
 
@@ -17,6 +19,14 @@ pub struct Args {
     /// Pace the fleet at wall-clock speed.
     #[arg(long)]
     pub realtime: bool,
+    /// Serve the running fleet to Foxglove (WebSocket protocol, `foxglove.websocket.v1`) at
+    /// ADDR, default 127.0.0.1:8765: loopback, this machine only. Naming another address (e.g.
+    /// 0.0.0.0:8765) lets anyone who reaches it watch the run, unauthenticated and unencrypted.
+    /// In Foxglove: Open connection → Foxglove WebSocket → ws://ADDR. Pairs with --realtime;
+    /// a slow or stalled viewer loses messages, never slows the run.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1,
+          default_missing_value = recorder::live::DEFAULT_ADDR)]
+    pub live: Option<std::net::SocketAddr>,
     /// Run the chapter's nominal law: fault tolerance and fading compensation off.
     #[arg(long)]
     pub baseline: bool,
@@ -50,9 +60,19 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         keep_run_dir: a.keep_run_dir,
         quiet: false,
         log_mode: a.log_mode,
+        live: a.live,
+        progress: fleet::progress::wanted_here(a.json),
     };
+    if let Some(addr) = a.live {
+        eprintln!(
+            "fleet: live view on ws://{addr} (Foxglove: Open connection → Foxglove WebSocket)"
+        );
+    }
     let finished = launch::launch(&scenario, &out, &opts)?;
     launch::outcome(&finished)?;
+    if let Some(l) = &finished.live {
+        eprintln!("fleet: {}", l.line());
+    }
     for c in &finished.casualties {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }

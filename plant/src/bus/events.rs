@@ -17,6 +17,8 @@ pub enum Role {
     Recorder = 3,
     /// An agent.
     Agent = 4,
+    /// The live view (`fleet viewer`, `fleet run --live`).
+    Viewer = 5,
     /// Unknown value on the wire.
     Unknown = 255,
 }
@@ -30,6 +32,7 @@ impl Role {
             2 => Self::Channel,
             3 => Self::Recorder,
             4 => Self::Agent,
+            5 => Self::Viewer,
             _ => Self::Unknown,
         }
     }
@@ -41,6 +44,7 @@ impl Role {
             Self::Channel => "channel",
             Self::Recorder => "recorder",
             Self::Agent => "agent",
+            Self::Viewer => "viewer",
             Self::Unknown => "unknown",
         }
     }

@@ -292,24 +292,7 @@ impl Bus {
     /// publishers stop waiting for its queues (back-pressure would otherwise stall them once a
     /// dead subscriber's queue is full). Returns whether a dead node of that name was found.
     pub fn remove_dead(&self, name: &str) -> bool {
-        use iceoryx2::node::{NodeState, NodeView};
-        let mut dead = Vec::new();
-        let _ = Node::<Ipc>::list(self.node.config(), |state| {
-            if let NodeState::Dead(view) = state
-                && view
-                    .details()
-                    .as_ref()
-                    .is_some_and(|d| d.name().as_str() == name)
-            {
-                dead.push(view);
-            }
-            CallbackProgression::Continue
-        });
-        let found = !dead.is_empty();
-        for view in dead {
-            let _ = view.blocking_remove_stale_resources(Duration::from_secs(1));
-        }
-        found
+        remove_dead_node(self.node.config(), name)
     }
 
     /// After its last tick a producer waits (at most `timeout`) until the recorder has left the
@@ -354,6 +337,28 @@ impl Bus {
             self.sleep(Duration::from_millis(1))?;
         }
     }
+}
+
+/// [`Bus::remove_dead`] for one who has no node on the bus of `config` (the launcher).
+pub fn remove_dead_node(config: &Config, name: &str) -> bool {
+    use iceoryx2::node::{NodeState, NodeView};
+    let mut dead = Vec::new();
+    let _ = Node::<Ipc>::list(config, |state| {
+        if let NodeState::Dead(view) = state
+            && view
+                .details()
+                .as_ref()
+                .is_some_and(|d| d.name().as_str() == name)
+        {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    let found = !dead.is_empty();
+    for view in dead {
+        let _ = view.blocking_remove_stale_resources(Duration::from_secs(1));
+    }
+    found
 }
 
 /// Install the signal handling of a run's process (once; [`Bus::open`] does it too): SIGINT and

@@ -216,6 +216,31 @@ impl<W: Write + Seek> LogWriter<W> {
             // IMPORTANT: multi-threaded zstd output depends on the thread count, i.e. on the
             // machine; single-threaded output depends only on the input.
             .compression_threads(0);
+        Self::with_options(w, scenario, laws, path, opts)
+    }
+
+    /// A log for the live view ([`crate::live`]): the same records, unchunked and uncompressed,
+    /// so that each message reaches `w` as it is written, not a chunk later.
+    pub fn live(w: W, scenario: &Scenario, laws: &Laws, path: &Path) -> Result<Self, Error> {
+        let opts = WriteOptions::new()
+            .use_chunks(false)
+            .compression(None)
+            .emit_summary_records(false)
+            .emit_summary_offsets(false)
+            .emit_statistics(false)
+            .emit_message_indexes(false)
+            .emit_chunk_indexes(false)
+            .emit_metadata_indexes(false);
+        Self::with_options(w, scenario, laws, path, opts)
+    }
+
+    fn with_options(
+        w: W,
+        scenario: &Scenario,
+        laws: &Laws,
+        path: &Path,
+        opts: WriteOptions,
+    ) -> Result<Self, Error> {
         let mut mcap = opts.create(w).map_err(Error::mcap(path))?;
         let m = Error::mcap(path);
         let scenario_json = serde_json::to_string(scenario)

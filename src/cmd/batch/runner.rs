@@ -64,6 +64,7 @@ pub(super) fn run_one(job: &Job, keep_logs: bool, log_mode: Option<u32>) -> Opti
         keep_run_dir: false,
         quiet: true,
         log_mode,
+        ..Default::default()
     };
     let drawn = drawn_cells(&job.scenario);
     let error = |why: String| Row {
