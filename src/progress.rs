@@ -34,7 +34,8 @@ pub struct Progress {
     bar: indicatif::ProgressBar,
     file: PathBuf,
     period_s: f64,
-    start: Instant,
+    /// The first tick seen under way, and when: the rate is the plant's, start-up left out.
+    origin: Option<(u64, Instant)>,
     drawn: Instant,
 }
 
@@ -51,7 +52,7 @@ impl Progress {
             bar,
             file,
             period_s: s.timing.control_period_s,
-            start: now,
+            origin: None,
             drawn: now - REDRAW_EVERY,
         }
     }
@@ -70,9 +71,10 @@ impl Progress {
             return;
         }
         let k = u64::from_le_bytes(b);
+        let (k0, t0) = *self.origin.get_or_insert((k, Instant::now()));
         self.bar.set_position(k);
         self.bar
-            .set_message(line(k, self.period_s, self.start.elapsed()));
+            .set_message(line(k, k - k0, self.period_s, t0.elapsed()));
     }
 
     /// Take the bar off the terminal.
@@ -81,14 +83,15 @@ impl Progress {
     }
 }
 
-/// "t = 12.30 s  18200 ticks/s  ×18.2 real time" after `k` ticks of `period_s` in `wall`.
-pub fn line(k: u64, period_s: f64, wall: Duration) -> String {
+/// "t = 12.30 s  18200 ticks/s  ×18.2 real time" at tick `k` of `period_s`, `done` ticks of
+/// them in `wall`.
+pub fn line(k: u64, done: u64, period_s: f64, wall: Duration) -> String {
     let w = wall.as_secs_f64().max(1e-9);
-    let sim = k as f64 * period_s;
+    let rate = done as f64 / w;
     format!(
-        "t = {sim:.2} s  {:.0} ticks/s  ×{:.1} real time",
-        k as f64 / w,
-        sim / w
+        "t = {:.2} s  {rate:.0} ticks/s  ×{:.1} real time",
+        k as f64 * period_s,
+        rate * period_s
     )
 }
 
@@ -108,8 +111,8 @@ mod tests {
     #[test]
     fn the_line_gives_sim_time_rate_and_speed() {
         assert_eq!(
-            line(20_000, 0.001, Duration::from_secs(2)),
-            "t = 20.00 s  10000 ticks/s  ×10.0 real time"
+            line(30_000, 20_000, 0.001, Duration::from_secs(2)),
+            "t = 30.00 s  10000 ticks/s  ×10.0 real time"
         );
     }
 }

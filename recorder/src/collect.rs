@@ -566,6 +566,26 @@ mod tests {
     }
 
     #[test]
+    fn a_late_reader_starts_after_its_first_truth_and_owes_nothing_before() {
+        let mut c = Collector::new(2, 100, 0.01);
+        let mut w = writer(&c);
+        // Subscribed during tick 5: agent 0's output of tick 5 went out before.
+        c.add_agent(&agent(1, 5));
+        c.add_truth(5, 0.05, &truth(2));
+        c.join_late();
+        for k in 6..9 {
+            c.add_truth(k, 0.0, &truth(2));
+            c.add_agent(&agent(0, k));
+            c.add_agent(&agent(1, k));
+            c.add_links(k, 0.0, &[]);
+        }
+        c.write_ready(&mut w, usize::MAX, false).unwrap();
+        // 6 and 7 written; 8 waits for the plant to move on.
+        assert_eq!((c.next_tick(), w.ticks_written()), (8, 2));
+        assert_eq!(c.losses().dropped(), 0, "{:?}", c.losses());
+    }
+
+    #[test]
     fn the_recording_ends_with_the_newest_truth() {
         let mut c = Collector::new(2, 100, 0.01);
         let mut w = writer(&c);
