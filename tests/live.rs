@@ -284,7 +284,22 @@ fn a_live_view_serves_the_logs_topics_and_a_stalled_client_changes_nothing_but_e
         a.remove(t);
         b.remove(t);
     }
-    assert_eq!(a, b, "topics other than /events differ with --live");
+    if a != b {
+        let differ: Vec<&String> = a.keys().filter(|t| a.get(*t) != b.get(*t)).collect();
+        // A missed deadline changes a log, `--live` or not: say so when it happened.
+        let misses = |log: &Path| {
+            messages(log)
+                .into_iter()
+                .filter(|m| m.0 == "/events/structured")
+                .filter(|m| String::from_utf8_lossy(&m.2).contains("deadline_missed"))
+                .count()
+        };
+        panic!(
+            "topics other than /events differ with --live: {differ:?}; deadline misses: {} live, {} plain",
+            misses(&live),
+            misses(&plain)
+        );
+    }
 }
 
 /// Each channel of a log: topic → (message encoding, schema name).
