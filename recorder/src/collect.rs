@@ -162,6 +162,17 @@ impl Collector {
             .insert((a.tick, a.solver, self.arrivals), *a);
     }
 
+    /// For a reader that joined a run under way (the live view), once, when its first truth has
+    /// come: start at the tick after it, the first one whose every part was sent after it had
+    /// subscribed (if it subscribed to the agents' outputs before the truth), so that the ticks
+    /// before count neither as written nor as lost.
+    pub fn join_late(&mut self) {
+        if let Some(k) = self.newest_truth {
+            self.next = k + 1;
+            self.buckets.retain(|&t, _| t > k);
+        }
+    }
+
     /// Whether truth has arrived at all.
     pub fn started(&self) -> bool {
         self.newest_truth.is_some()
@@ -552,6 +563,26 @@ mod tests {
         // The links of tick 1 after all: late, and no second count.
         c.add_links(1, 0.0, &[]);
         assert_eq!((c.losses().late_samples, c.losses().dropped()), (1, 6));
+    }
+
+    #[test]
+    fn a_late_reader_starts_after_its_first_truth_and_owes_nothing_before() {
+        let mut c = Collector::new(2, 100, 0.01);
+        let mut w = writer(&c);
+        // Subscribed during tick 5: agent 0's output of tick 5 went out before.
+        c.add_agent(&agent(1, 5));
+        c.add_truth(5, 0.05, &truth(2));
+        c.join_late();
+        for k in 6..9 {
+            c.add_truth(k, 0.0, &truth(2));
+            c.add_agent(&agent(0, k));
+            c.add_agent(&agent(1, k));
+            c.add_links(k, 0.0, &[]);
+        }
+        c.write_ready(&mut w, usize::MAX, false).unwrap();
+        // 6 and 7 written; 8 waits for the plant to move on.
+        assert_eq!((c.next_tick(), w.ticks_written()), (8, 2));
+        assert_eq!(c.losses().dropped(), 0, "{:?}", c.losses());
     }
 
     #[test]
