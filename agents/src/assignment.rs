@@ -17,16 +17,16 @@
 //! **Same answer everywhere.** Each car solves locally, so the answer must depend on nothing but
 //! the broadcast data. Costs are quantised to [`COST_QUANTUM`] (1 nm², far below any
 //! measurement) and solved exactly in integers, with ties broken to the lexicographically
-//! smallest vector of assigned slots (vehicles by id, slots by index): the weight of (i, j) is
-//! q(c_ij)·nⁿ + j·n^(n−1−i), so that Σ of the tie terms is the assignment read as a base-n
-//! number, always below nⁿ. The callers feed every car the same inputs (the broadcasts of one
-//! tick, the virtual vehicle at that tick), so every car reaches the same assignment to the bit.
+//! smallest vector of assigned slots (vehicles by id, slots by index): of the optima of the
+//! integer costs, car by car the smallest slot that some optimum gives it (`lexicographic_min`).
+//! The callers feed every car the same inputs (the broadcasts of one tick, the virtual vehicle
+//! at that tick), so every car reaches the same assignment to the bit.
 
 use nalgebra::{Point2, Rotation2, Vector2};
 use pathfinding::matrix::Matrix;
 use pathfinding::prelude::kuhn_munkres_min;
-use plant::bus::{MAX_FOLLOWERS, VehicleId};
-use plant::scenario::Pattern;
+use plant::bus::VehicleId;
+use plant::scenario::Formation;
 
 /// Costs are compared in units of this, m² (1 nm²).
 pub const COST_QUANTUM: f64 = 1e-9;
@@ -52,13 +52,11 @@ pub struct Assignment {
     pub cost: f64,
 }
 
-/// The pattern for a team of `size`: the scenario's `[[formation]]` of that size if there is
-/// one, else `current` (the slots the healthy cars hold: the team keeps its shape).
-pub fn pattern(patterns: &[Pattern], size: usize, current: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    patterns
-        .iter()
-        .find(|p| p.size == size && p.slots.len() == size)
-        .map_or_else(|| current.to_vec(), |p| p.slots.clone())
+/// The pattern for a team of `size`: the scenario's (`[[formation]]` of that size, or the
+/// `[formation]` generated for it) if it has one, else `current` (the slots the healthy cars
+/// hold: the team keeps its shape).
+pub fn pattern(formation: &Formation, size: usize, current: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    formation.pattern(size).unwrap_or_else(|| current.to_vec())
 }
 
 /// Eq. 3.49: the slots of `pattern` placed at the virtual vehicle's position `center` and
@@ -106,12 +104,12 @@ pub enum AssignError {
     NotFinite,
 }
 
-/// Eq. 3.50: the optimal assignment of cars at `positions` to `slots` (as many as cars, at most
-/// [`MAX_FOLLOWERS`]): σ(i) = the slot of car i, with its cost Σ ‖p_i − s_σ(i)‖² (m²). Ties are
-/// broken to the lexicographically smallest σ; see the module documentation.
+/// Eq. 3.50: the optimal assignment of cars at `positions` to `slots` (as many as cars):
+/// σ(i) = the slot of car i, with its cost Σ ‖p_i − s_σ(i)‖² (m²). Ties are broken to the
+/// lexicographically smallest σ; see the module documentation.
 pub fn solve(positions: &[[f64; 2]], slots: &[[f64; 2]]) -> Result<(Vec<usize>, f64), AssignError> {
     let n = positions.len();
-    if slots.len() != n || n > MAX_FOLLOWERS {
+    if slots.len() != n {
         return Err(AssignError::Size {
             cars: n,
             slots: slots.len(),
@@ -125,25 +123,118 @@ pub fn solve(positions: &[[f64; 2]], slots: &[[f64; 2]]) -> Result<(Vec<usize>, 
     if positions.iter().chain(slots).any(far) {
         return Err(AssignError::NotFinite);
     }
-    let base = (n as i128).pow(n as u32);
-    let mut w = Vec::with_capacity(n * n);
-    for (i, p) in positions.iter().enumerate() {
-        let digit = (n as i128).pow((n - 1 - i) as u32);
-        for (j, s) in slots.iter().enumerate() {
-            let q = (cost(*p, *s) / COST_QUANTUM).round() as i128;
-            w.push(q * base + j as i128 * digit);
-        }
-    }
-    let m = Matrix::from_vec(n, n, w).expect("n × n weights");
-    let (_, sigma) = kuhn_munkres_min(&m);
+    // Below 8·10¹⁵ each (coordinates within 10³ m); a sum of n of them fits an i64 for
+    // n < 1100, far beyond any team the bus takes.
+    let q: Vec<i64> = positions
+        .iter()
+        .flat_map(|p| {
+            slots
+                .iter()
+                .map(|s| (cost(*p, *s) / COST_QUANTUM).round() as i64)
+        })
+        .collect();
+    let m = Matrix::from_vec(n, n, q).expect("n × n weights");
+    let (_, optimum) = kuhn_munkres_min(&m);
+    let sigma = lexicographic_min(&m, optimum);
     let c = total_cost(positions, slots, &sigma);
     Ok((sigma, c))
+}
+
+/// Of the assignments as cheap as `optimum` on the integer costs `q`, the lexicographically
+/// smallest (vehicles by index, slots by index).
+///
+/// Potentials u, v with u_i + v_j ≤ q_ij, equal on `optimum`, make an assignment optimal exactly
+/// when it uses only tight pairs (u_i + v_j = q_ij): complementary slackness. They come from
+/// the shortest paths of moving cars between slots (Bellman–Ford from every slot at 0; an
+/// optimum has no negative cycle). Among the perfect matchings of the tight pairs, car by car
+/// the smallest slot that leaves the rest a perfect matching (an alternating path, searched
+/// from the car that holds it) is kept. Exact on integers: no float decides a tie. O(n⁴) at
+/// worst, O(n³) without ties; a weight q·nⁿ + tie term would do it in one solve but overflows
+/// i128 beyond 16 cars.
+fn lexicographic_min(q: &Matrix<i64>, optimum: Vec<usize>) -> Vec<usize> {
+    let n = optimum.len();
+    // d(j): the cheapest chain of moves ending at slot j, moving car i from its slot σ(i) to j
+    // costing q[i][j] − q[i][σ(i)].
+    let mut d = vec![0i64; n];
+    for _ in 0..n {
+        let mut changed = false;
+        for (i, &from) in optimum.iter().enumerate() {
+            for j in 0..n {
+                let via = d[from] + q[(i, j)] - q[(i, from)];
+                if via < d[j] {
+                    d[j] = via;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    // u_i = q[i][σ(i)] − d(σ(i)), v_j = d(j): pair (i, j) is tight when q[i][j] − d(j) = u_i.
+    let u: Vec<i64> = (0..n).map(|i| q[(i, optimum[i])] - d[optimum[i]]).collect();
+    let tight = |i: usize, j: usize| q[(i, j)] - d[j] == u[i];
+    let mut slot_of = optimum;
+    let mut car_of = vec![0; n];
+    for (i, &j) in slot_of.iter().enumerate() {
+        car_of[j] = i;
+    }
+    let mut fixed = vec![false; n];
+    for i in 0..n {
+        for j in 0..n {
+            if fixed[j] || !tight(i, j) {
+                continue;
+            }
+            if slot_of[i] == j {
+                break;
+            }
+            // Car i takes j; its holder must reach slot_of[i] along tight pairs through slots
+            // not yet fixed (breadth first: the path found is a function of the costs alone).
+            let (goal, start) = (slot_of[i], car_of[j]);
+            let mut came = vec![usize::MAX; n];
+            let mut queue = std::collections::VecDeque::from([start]);
+            let mut reached = false;
+            'search: while let Some(c) = queue.pop_front() {
+                for s in 0..n {
+                    if fixed[s] || s == j || came[s] != usize::MAX || !tight(c, s) {
+                        continue;
+                    }
+                    came[s] = c;
+                    if s == goal {
+                        reached = true;
+                        break 'search;
+                    }
+                    queue.push_back(car_of[s]);
+                }
+            }
+            if !reached {
+                continue;
+            }
+            let mut s = goal;
+            loop {
+                let c = came[s];
+                let prev = slot_of[c];
+                slot_of[c] = s;
+                car_of[s] = c;
+                if c == start {
+                    break;
+                }
+                s = prev;
+            }
+            slot_of[i] = j;
+            car_of[j] = i;
+            break;
+        }
+        fixed[slot_of[i]] = true;
+    }
+    slot_of
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+    use plant::scenario::Pattern;
 
     /// Every permutation of 0..n (Heap's algorithm), for the brute force.
     fn permutations(n: usize) -> Vec<Vec<usize>> {
@@ -232,19 +323,24 @@ mod tests {
 
     #[test]
     fn pattern_placed_at_the_virtual_vehicle() {
-        let pats = vec![Pattern {
+        let slots = vec![[0.5, 0.2], [-0.4, 0.2], [0.05, 1.0]];
+        let pats = Formation::Listed(vec![Pattern {
             size: 3,
-            slots: vec![[0.5, 0.2], [-0.4, 0.2], [0.05, 1.0]],
-        }];
-        assert_eq!(pattern(&pats, 3, &[]), pats[0].slots);
+            slots: slots.clone(),
+        }]);
+        assert_eq!(pattern(&pats, 3, &[]), slots);
         let keep = [[0.0, 0.5]];
         assert_eq!(pattern(&pats, 1, &keep), keep.to_vec());
+        // A generated pattern serves every size.
+        let ring = Formation::Generated(plant::scenario::Generated {
+            pattern: plant::scenario::Shape::Ring,
+            spacing_m: 1.0,
+            origin: [0.0, 0.0],
+        });
+        assert_eq!(pattern(&ring, 1, &keep), vec![[0.0, 0.0]]);
+        assert_eq!(pattern(&ring, 5, &[]).len(), 5);
         // Eq. 3.49 at heading π/2: (l_x, l_y) → (−l_y, l_x) about the centre.
-        let placed = place(
-            Point2::new(1.0, 2.0),
-            std::f64::consts::FRAC_PI_2,
-            &pats[0].slots,
-        );
+        let placed = place(Point2::new(1.0, 2.0), std::f64::consts::FRAC_PI_2, &slots);
         assert_relative_eq!(placed[0][0], 1.0 - 0.2, epsilon = 1e-12);
         assert_relative_eq!(placed[0][1], 2.0 + 0.5, epsilon = 1e-12);
     }
@@ -259,11 +355,46 @@ mod tests {
             solve(&[[f64::NAN, 0.0]], &[[0.0, 0.0]]),
             Err(AssignError::NotFinite)
         );
-        // The largest team fits the integer weights.
-        let n = MAX_FOLLOWERS;
-        let positions: Vec<[f64; 2]> = (0..n).map(|i| [i as f64 * 10.0, 0.0]).collect();
-        let slots: Vec<[f64; 2]> = (0..n).rev().map(|i| [i as f64 * 10.0, 50.0]).collect();
+        // A team past what the old base-n tie term held in an i128 (16 cars).
+        let n = 128;
+        let positions: Vec<[f64; 2]> = (0..n).map(|i| [i as f64 * 5.0, 0.0]).collect();
+        let slots: Vec<[f64; 2]> = (0..n).rev().map(|i| [i as f64 * 5.0, 50.0]).collect();
         let (sigma, _) = solve(&positions, &slots).unwrap();
         assert_eq!(sigma, (0..n).rev().collect::<Vec<_>>());
+    }
+
+    /// Many exact ties (cars and slots on a coarse integer lattice): the answer is the
+    /// lexicographically smallest of all optimal σ, by brute force, for every n up to 7.
+    #[test]
+    fn ties_go_to_the_lexicographic_minimum_of_all_optima() {
+        use rand::RngExt;
+        for n in 1..=7 {
+            let perms = permutations(n);
+            let mut rng = plant::keyed::stream(7, DOMAIN, &[n as u64, 1]);
+            for _ in 0..40 {
+                let mut pt = || {
+                    [
+                        f64::from(rng.random_range(-1i32..=1)),
+                        f64::from(rng.random_range(-1i32..=1)),
+                    ]
+                };
+                let positions: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
+                let slots: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
+                let (sigma, _) = solve(&positions, &slots).unwrap();
+                let costs: Vec<f64> = perms
+                    .iter()
+                    .map(|p| total_cost(&positions, &slots, p))
+                    .collect();
+                let best = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+                let lex_min = perms
+                    .iter()
+                    .zip(&costs)
+                    .filter(|(_, c)| (**c - best).abs() < 1e-6)
+                    .map(|(p, _)| p.clone())
+                    .min()
+                    .unwrap();
+                assert_eq!(sigma, lex_min, "n = {n}: {positions:?} → {slots:?}");
+            }
+        }
     }
 }

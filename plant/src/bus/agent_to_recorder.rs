@@ -7,9 +7,10 @@ use super::MAX_FOLLOWERS;
 
 /// One re-assignment as one car solved it: the healthy cars, where they were, the slots of the
 /// new pattern placed at the virtual vehicle, which slot each car takes, and the total cost.
-/// Entries `0..n` of the arrays are used, in the order of `vehicles` (by id).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("fleet/agents/Assignment/v1")]
+/// Entries `0..n` of the arrays are used, in the order of `vehicles` (by id); v2 holds
+/// [`MAX_FOLLOWERS`] cars (v1 held 16).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("fleet/agents/Assignment/v2")]
 #[repr(C)]
 pub struct Assignment {
     /// k, the tick it was solved at.
@@ -32,4 +33,22 @@ pub struct Assignment {
     pub assigned_slot: [u32; MAX_FOLLOWERS],
     /// Σ ‖p_i − p_{σ(i)}^v‖², m² (eq. 3.50).
     pub cost: f64,
+}
+
+// Arrays past 32 elements have no derived `Default`.
+impl Default for Assignment {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            t: 0.0,
+            solver: 0,
+            n: 0,
+            vehicles: [0; MAX_FOLLOWERS],
+            positions: [[0.0; 2]; MAX_FOLLOWERS],
+            offsets: [[0.0; 2]; MAX_FOLLOWERS],
+            slots: [[0.0; 2]; MAX_FOLLOWERS],
+            assigned_slot: [0; MAX_FOLLOWERS],
+            cost: 0.0,
+        }
+    }
 }

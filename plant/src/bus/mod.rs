@@ -60,8 +60,17 @@ pub use wait::{SLICE_ENV, SPIN_ENV, SpinPolicy, ask_for_short_slices, spin_budge
 pub type VehicleId = u32;
 /// The leader's id.
 pub const LEADER: VehicleId = 0;
-/// Most followers a run may have (sizes the fixed arrays of the scenario checks).
-pub const MAX_FOLLOWERS: usize = 16;
+/// Most followers a run may have: the capacity of [`Assignment`]'s per-car arrays.
+///
+/// Every other message's size is independent of the team (one car's output, one link) or is a
+/// slice sized when the run starts (measurements, truth, links), so the team is not capped by
+/// the bus but by what the machine holds (`fleet run` checks /dev/shm, file descriptors and
+/// processes before it starts, `src/launch.rs`). A re-assignment is the one message that lists
+/// the whole team and is sent by every car of it: a fixed type keeps it one `ZeroCopySend`
+/// value that the recorder reads as it reads every other, and a capacity twice the largest
+/// bundled team costs 7 kB a sample; its queues are short ([`ASSIGNMENT_BUFFER`]), since a car
+/// sends one per exclusion, so its memory grows with the team linearly, not with its square.
+pub const MAX_FOLLOWERS: usize = 128;
 
 /// User header of every per-tick slice message.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

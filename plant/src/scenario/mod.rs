@@ -24,6 +24,7 @@
 mod campaign;
 mod draws;
 mod faults;
+mod formation;
 mod load;
 pub mod path;
 mod schema;
@@ -33,9 +34,10 @@ pub use campaign::{Draw, Excluded, Expect, FaultyTag, SignalRanges};
 pub use faults::{
     ActuatorChannel, Crash, CrashProcess, Disturbance, Fault, FaultKind, SIGNAL_TERMS, Signal,
 };
+pub use formation::{Formation, Generated, Pattern, Shape};
 pub use load::ScenarioError;
 pub use path::Path2;
 pub use schema::{
-    Control, Fading, Follower, Graph, Initial, Leader, LeaderKind, Mismatch, Noise, Pattern,
-    Record, Scenario, Timing,
+    Control, Fading, Follower, Graph, Initial, Leader, LeaderKind, Mismatch, Noise, Record,
+    Scenario, Timing,
 };

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::campaign::{Draw, Expect};
 use super::faults::{Crash, CrashProcess, Disturbance, Fault};
+use super::formation::Formation;
 use super::path::Path2;
 use crate::bus::{LEADER, VehicleId};
 use crate::model::VehicleParams;
@@ -52,9 +53,10 @@ pub struct Scenario {
     /// The control law every follower runs, with its gains.
     #[serde(default)]
     pub control: Control,
-    /// Formation patterns for smaller teams (after exclusions), keyed by team size.
+    /// Formation patterns for smaller teams (after exclusions): listed per team size
+    /// (`[[formation]]`) or generated for any size (`[formation]`, see [`Formation`]).
     #[serde(default)]
-    pub formation: Vec<Pattern>,
+    pub formation: Formation,
     /// Actuator faults and disturbances, as the plant applies them.
     #[serde(default)]
     pub faults: Vec<Fault>,
@@ -247,16 +249,6 @@ impl Default for Control {
             baseline: false,
         }
     }
-}
-
-/// A formation pattern for a team of `size` cars (eq. 3.49): offsets in the leader's frame.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Pattern {
-    /// Team size this pattern is for.
-    pub size: usize,
-    /// One offset per slot, m.
-    pub slots: Vec<[f64; 2]>,
 }
 
 /// Fading on follower links: δ ~ N(δ*, σ²) kept in (0, 1] (eq. 4.11).

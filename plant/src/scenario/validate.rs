@@ -7,6 +7,7 @@ use std::path::Path;
 
 use super::campaign::Excluded;
 use super::faults::{CrashProcess, FaultKind, Signal};
+use super::formation::Formation;
 use super::load::ScenarioError;
 use super::path::Path2;
 use super::schema::Scenario;
@@ -200,7 +201,10 @@ impl<'a> Check<'a> {
         if n > MAX_FOLLOWERS {
             return Err(self.bad(
                 "followers",
-                format!("at most {MAX_FOLLOWERS} followers, got {n}"),
+                format!(
+                    "at most {MAX_FOLLOWERS} followers, got {n}: a re-assignment message \
+                     (plant::bus::Assignment) holds at most {MAX_FOLLOWERS} cars"
+                ),
             ));
         }
         let ids: BTreeSet<VehicleId> = s.followers.iter().map(|f| f.id).collect();
@@ -433,9 +437,12 @@ impl<'a> Check<'a> {
         Ok(())
     }
 
-    /// `[[formation]]`: one slot per car of the team size.
+    /// `[[formation]]`: one slot per car of the team size; `[formation]`: a positive spacing.
     fn formation(&self) -> Result<(), ScenarioError> {
-        for (k, p) in self.s.formation.iter().enumerate() {
+        if let Formation::Generated(g) = &self.s.formation {
+            self.positive("formation.spacing_m", g.spacing_m)?;
+        }
+        for (k, p) in self.s.formation.listed().iter().enumerate() {
             if p.slots.len() != p.size || p.size == 0 {
                 return Err(self.bad(
                     format!("formation[{k}].slots"),
@@ -531,7 +538,11 @@ impl<'a> Check<'a> {
         for f in &s.followers {
             put(&mut out, &format!("followers[{}].offset", f.id), &f.offset);
         }
-        for (k, p) in s.formation.iter().enumerate() {
+        if let Formation::Generated(g) = &s.formation {
+            put(&mut out, "formation.spacing_m", &[g.spacing_m]);
+            put(&mut out, "formation.origin", &g.origin);
+        }
+        for (k, p) in s.formation.listed().iter().enumerate() {
             put(
                 &mut out,
                 &format!("formation[{k}].slots"),

@@ -236,7 +236,7 @@ impl Gains {
                     .into(),
             );
         }
-        for (k, p) in scenario.formation.iter().enumerate() {
+        for (k, p) in scenario.formation.listed().iter().enumerate() {
             if p.size > n {
                 w.push(format!(
                     "formation[{k}]: a pattern for {} cars in a team of {n}: never used",

@@ -45,7 +45,7 @@ use super::channels::Channels;
 use plant::Scenario;
 use plant::VehicleParams;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, Measured, VehicleId};
-use plant::scenario::{LeaderKind, Path2, Pattern};
+use plant::scenario::{LeaderKind, Path2};
 
 use super::formation::{self, Formation};
 use super::{Input, Law, LawEvent, Neighbour, Output};
@@ -131,7 +131,7 @@ pub struct Dftfc {
     gains: Gains,
     model: VehicleParams,
     path: Path2,
-    patterns: Vec<Pattern>,
+    patterns: plant::scenario::Formation,
     baseline: bool,
     stage1: Formation,
     observer: Hosm,

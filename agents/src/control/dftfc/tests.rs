@@ -221,7 +221,7 @@ fn every_healthy_car_reaches_the_same_assignment() {
         });
         let a = out.assignment.clone().expect("re-assigned");
         assert_eq!(a.vehicles, vec![1, 2, 4]);
-        assert_eq!(a.offsets, s.formation[0].slots);
+        assert_eq!(a.offsets, s.formation.listed()[0].slots);
         assert_eq!(
             out.slot as usize,
             a.assigned_slot[a.vehicles.iter().position(|v| *v == me).unwrap()]

@@ -112,7 +112,16 @@ impl Check<'_> {
             ));
             all.extend(pose(&format!("{key}.initial"), &f.initial));
         }
-        for (k, p) in s.formation.iter().enumerate() {
+        // A generated pattern is widest for the whole team.
+        if let Some(g) = s.formation.generated() {
+            all.extend(bounds(
+                "formation",
+                g.slots(s.n_followers()).as_flattened(),
+                MAX_DISTANCE_M,
+                " m",
+            ));
+        }
+        for (k, p) in s.formation.listed().iter().enumerate() {
             let slots = p.slots.as_flattened();
             all.extend(bounds(
                 format!("formation[{k}].slots"),
