@@ -32,8 +32,8 @@ use std::time::{Duration, Instant};
 
 use plant::Scenario;
 use plant::bus::{
-    Bus, BusError, CrashSchedule, Measured, Ports, VehicleId, agent_node, publisher, vehicle_name,
-    wait_ready,
+    Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Measured, Ports, VehicleId, agent_node,
+    publisher, vehicle_name, wait_ready,
 };
 use plant::scenario::CrashProcess;
 
@@ -88,7 +88,8 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let bus = Bus::open(prefix, &format!("agent-{name}"), n_agents).map_err(bus_err)?;
     let ports = bus.ports().map_err(bus_err)?;
     let meas = Ports::subscriber(&ports.measurements, 8, "measurements").map_err(bus_err)?;
-    let links = Ports::subscriber(&ports.links, 8, "channel/links").map_err(bus_err)?;
+    let links = Ports::subscriber(&ports.delivered, DELIVERED_BUFFER, "channel/delivered")
+        .map_err(bus_err)?;
     let tick_listener = Ports::listener(&ports.tick, "tick").map_err(bus_err)?;
     let out_pub = publisher(&ports.agent_output, "agents/output").map_err(bus_err)?;
     let events_pub = publisher(&ports.events, "events").map_err(bus_err)?;

@@ -89,6 +89,8 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
     let mut channel = Channel::new(scenario);
     let outputs = Ports::subscriber(&ports.agent_output, RECORDER_BUFFER, "agents/output")?;
     let links_pub = Ports::slice_publisher(&ports.links, channel.links.len(), "channel/links")?;
+    let delivered_pub =
+        Ports::slice_publisher(&ports.delivered, channel.links.len(), "channel/delivered")?;
     let inbox = Ports::listener(&ports.channel_inbox, "channel/inbox")?;
     let plant_inbox = Ports::notifier(&ports.plant_inbox, "plant/inbox")?;
     let events_pub = publisher(&ports.events, "events")?;
@@ -165,6 +167,7 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
                 message: format!("{e:?}"),
             })?;
         }
+        send_slice(&delivered_pub, k, t, &samples)?;
         send_slice(&links_pub, k, t, &samples)?;
         plant_inbox.notify().map_err(|e| Error::Port {
             what: "notify",

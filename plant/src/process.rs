@@ -45,8 +45,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
-    AgentOutput, Bus, BusError, CrashSchedule, Event, EventKind, Level, Ports, Role, agent_node,
-    publisher, send_slice, vehicle_name, wait_ready,
+    AgentOutput, Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Event, EventKind, Level, Ports,
+    Role, agent_node, publisher, send_slice, vehicle_name, wait_ready,
 };
 use crate::scenario::CrashProcess;
 use crate::{Scenario, Sim};
@@ -118,7 +118,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let truth_pub = Ports::slice_publisher(&ports.truth, slots, "truth")?;
     let events_pub = publisher(&ports.events, "events")?;
     let outputs = Ports::subscriber(&ports.agent_output, 64, "agents/output")?;
-    let links = Ports::subscriber(&ports.links, 64, "channel/links")?;
+    let links = Ports::subscriber(&ports.delivered, DELIVERED_BUFFER, "channel/delivered")?;
     let tick = Ports::notifier(&ports.tick, "tick")?;
     let inbox = Ports::listener(&ports.plant_inbox, "plant/inbox")?;
 
@@ -141,13 +141,16 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             }
             let m = ports.measurements.dynamic_config();
             let o = ports.agent_output.dynamic_config();
-            let l = ports.links.dynamic_config();
+            let l = ports.delivered.dynamic_config();
+            let log = ports.links.dynamic_config();
             m.number_of_subscribers() >= n_agents
                 && ports.tick.dynamic_config().number_of_listeners() >= n_agents
                 && o.number_of_publishers() >= n_agents
                 && o.number_of_subscribers() >= 3
                 && l.number_of_publishers() >= 1
-                && l.number_of_subscribers() >= n_agents + 2
+                && l.number_of_subscribers() >= n_agents + 1
+                && log.number_of_publishers() >= 1
+                && log.number_of_subscribers() >= 1
                 && ports.truth.dynamic_config().number_of_subscribers() >= 1
                 && ports.events.dynamic_config().number_of_subscribers() >= 1
                 && ports.plant_inbox.dynamic_config().number_of_notifiers() >= 1

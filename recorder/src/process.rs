@@ -42,8 +42,8 @@ use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::PortFactory;
 use plant::bus::{
-    AgentOutput, Assignment, Bus, BusError, CrashSchedule, Event, EventKind, Ipc, Level,
-    LinkSample, Ports, RECORDER_BUFFER, Role, TickHeader, TruthState,
+    ASSIGNMENT_BUFFER, AgentOutput, Assignment, Bus, BusError, CrashSchedule, Event, EventKind,
+    Ipc, Level, LinkSample, Ports, RECORDER_BUFFER, Role, TickHeader, TruthState,
 };
 use plant::scenario::{CrashProcess, Scenario};
 
@@ -186,7 +186,11 @@ pub fn run(
         agents: Ports::subscriber(&ports.agent_output, 2 * RECORDER_BUFFER, "agent output")?,
         links: Ports::subscriber(&ports.links, 2 * RECORDER_BUFFER, "links")?,
         events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
-        assignment: Ports::subscriber(&ports.assignment, RECORDER_BUFFER, "formation/assignment")?,
+        assignment: Ports::subscriber(
+            &ports.assignment,
+            ASSIGNMENT_BUFFER,
+            "formation/assignment",
+        )?,
         agents_per_tick: scenario.n_followers() + 1,
     };
     let part = logfile::partial(out, prefix);

@@ -50,7 +50,10 @@ pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
-pub use open::{Bus, BusError, Ipc, Ports, RECORDER_BUFFER, handle_signals, publisher, send_slice};
+pub use open::{
+    ASSIGNMENT_BUFFER, Bus, BusError, DELIVERED_BUFFER, Ipc, Ports, RECORDER_BUFFER,
+    handle_signals, publisher, send_slice,
+};
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
 pub use shm::{leftovers, live_nodes, remove_leftovers};

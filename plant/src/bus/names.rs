@@ -30,6 +30,7 @@ pub(crate) const MEASUREMENTS: &str = "fleet/plant/measurements";
 pub(crate) const TRUTH: &str = "fleet/plant/truth";
 pub(crate) const AGENT_OUTPUT: &str = "fleet/agents/output";
 pub(crate) const LINKS: &str = "fleet/channel/links";
+pub(crate) const DELIVERED: &str = "fleet/channel/delivered";
 pub(crate) const EVENTS: &str = "fleet/events";
 pub(crate) const ASSIGNMENT: &str = "fleet/formation/assignment";
 /// Event: the plant wakes the agents (a new tick).

@@ -84,8 +84,15 @@ pub struct Ports {
     pub truth: ps::PortFactory<Ipc, [TruthState], TickHeader>,
     /// Agents → plant, channel, recorder.
     pub agent_output: ps::PortFactory<Ipc, AgentOutput, ()>,
-    /// Channel → agents, recorder.
+    /// Channel → recorder: every link of a tick, for the log (a long queue).
     pub links: ps::PortFactory<Ipc, [LinkSample], TickHeader>,
+    /// Channel → agents, plant: the same slice, as the fleet hears it (a short queue).
+    ///
+    /// IMPORTANT: two services, not one with the recorder's queue: iceoryx2 sizes a publisher's
+    /// pool for every subscriber holding the longest queue the service allows, and the slice
+    /// has a sample per link, so one service cost (N + 2) × 2 × [`RECORDER_BUFFER`] × links
+    /// samples, 2.9 GB of /dev/shm mapped at 16 cars of a complete graph, growing with N³.
+    pub delivered: ps::PortFactory<Ipc, [LinkSample], TickHeader>,
     /// Anyone → recorder.
     pub events: ps::PortFactory<Ipc, Event, ()>,
     /// Agents → recorder: formation re-assignments (eq. 3.50).
@@ -102,6 +109,17 @@ pub struct Ports {
 /// truth; its queues of agent outputs and links are twice as long, so that the plant is the
 /// process a slow or stopped recorder holds back.
 pub const RECORDER_BUFFER: usize = 1024;
+
+/// The agents' and the plant's queue of links ([`Ports::delivered`]). The lock-step lets the
+/// channel run at most one tick ahead of either (it needs every agent's output of the tick,
+/// and the agents need the plant's measurements), so a short queue never overflows.
+pub const DELIVERED_BUFFER: usize = 8;
+
+/// The recorder's queue of re-assignments from each car. A car sends one per exclusion, so a
+/// short queue blocks a car only when this many exclusions fall within the recorder's lag; a
+/// queue of [`RECORDER_BUFFER`] would make the assignment pools, whose samples list the whole
+/// team, grow with the square of the team ([`super::MAX_FOLLOWERS`]).
+pub const ASSIGNMENT_BUFFER: usize = 32;
 
 impl Bus {
     /// The iceoryx2 config every run starts from (iceoryx2's defaults); it fixes the root path
@@ -197,10 +215,22 @@ impl Bus {
             .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
             .history_size(0)
             .max_publishers(1)
-            .max_subscribers(n + 2)
+            .max_subscribers(2)
             .max_nodes(nodes)
             .open_or_create()
             .map_err(ice("open", names::LINKS))?;
+        let delivered = b(names::DELIVERED)?
+            .publish_subscribe::<[LinkSample]>()
+            .user_header::<TickHeader>()
+            // As the measurements: a late or dead agent skips to the newest tick.
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(DELIVERED_BUFFER)
+            .history_size(0)
+            .max_publishers(1)
+            .max_subscribers(n + 1)
+            .max_nodes(nodes)
+            .open_or_create()
+            .map_err(ice("open", names::DELIVERED))?;
         let events = b(names::EVENTS)?
             .publish_subscribe::<Event>()
             .enable_safe_overflow(false)
@@ -214,7 +244,7 @@ impl Bus {
         let assignment = b(names::ASSIGNMENT)?
             .publish_subscribe::<Assignment>()
             .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
+            .subscriber_max_buffer_size(ASSIGNMENT_BUFFER)
             .history_size(0)
             .max_publishers(n)
             .max_subscribers(2)
@@ -238,6 +268,7 @@ impl Bus {
             truth,
             agent_output,
             links,
+            delivered,
             events,
             assignment,
             tick: event(names::TICK, 2, n + 1)?,
