@@ -31,6 +31,11 @@ pub const SCENARIOS: &[(&str, &str)] = &[
         include_str!("../scenarios/ch5-fading-disturbance.toml"),
     ),
     ("ch5-figure8", include_str!("../scenarios/ch5-figure8.toml")),
+    (
+        "scale-16-faults",
+        include_str!("../scenarios/scale-16-faults.toml"),
+    ),
+    ("scale-64", include_str!("../scenarios/scale-64.toml")),
 ];
 
 /// The default scenario of `fleet run`.

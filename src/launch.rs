@@ -222,6 +222,7 @@ impl LaunchOptions {
 
 /// Run a validated scenario as a fleet of processes, writing `out`.
 pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished> {
+    crate::capacity::check(s)?;
     signals::install();
     // Before any child is spawned: they inherit it, the recorder too (`plant::bus::wait`).
     plant::bus::ask_for_short_slices();

@@ -12,6 +12,7 @@
 //! regular file or cannot be written); 130 interrupted by SIGINT; 143 terminated by SIGTERM.
 
 mod bundled;
+mod capacity;
 mod cmd;
 mod launch;
 mod laws;

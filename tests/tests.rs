@@ -43,3 +43,6 @@ mod recording;
 // Every bundled scenario's log in a real Foxglove Studio with its generated layout (ignored by a
 // plain `cargo test`; tests/run.sh runs it on its own).
 mod foxglove;
+// The bundled scale scenarios: 16 cars re-form optimally after three faults, 64 meet their
+// criteria and leave nothing in /dev/shm (the longest runs of the suite: 16 and 64 agents).
+mod scale;

@@ -34,6 +34,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 mod agent_to_all;
 mod agent_to_recorder;
+mod budget;
 mod channel_to_agent;
 mod crash;
 mod events;
@@ -46,6 +47,7 @@ mod wait;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
+pub use budget::{Footprint, footprint, shm_directory};
 pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
