@@ -60,7 +60,9 @@ pub fn footprint(n_agents: usize, n_links: usize) -> Footprint {
         + (n + 4) * pool(2, RECORDER_BUFFER, size_of::<Event>())
         + n * pool(2, ASSIGNMENT_BUFFER, size_of::<Assignment>());
     Footprint {
-        shm_bytes: shm as u64,
+        // Beside the pools: each connection's queue, the services' management, alignment
+        // (measured 8 % over the pools at 9 agents, `the_estimate_bounds_the_files_a_run_makes`).
+        shm_bytes: (shm + shm / 4) as u64,
         fds: (FDS_BASE + FDS_PER_CAR * n) as u64,
         processes: (n + 3) as u64,
     }
