@@ -69,7 +69,7 @@ fn limit(resource: libc::__rlimit_resource_t) -> (u64, u64) {
     };
     // SAFETY: getrlimit fills the struct it is given.
     unsafe { libc::getrlimit(resource, &mut r) };
-    (r.rlim_cur as u64, r.rlim_max as u64)
+    (r.rlim_cur, r.rlim_max)
 }
 
 /// Whether `need` descriptors may be open, after raising the soft limit towards the hard one.

@@ -148,7 +148,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 && o.number_of_publishers() >= n_agents
                 && o.number_of_subscribers() >= 3
                 && l.number_of_publishers() >= 1
-                && l.number_of_subscribers() >= n_agents + 1
+                && l.number_of_subscribers() > n_agents
                 && log.number_of_publishers() >= 1
                 && log.number_of_subscribers() >= 1
                 && ports.truth.dynamic_config().number_of_subscribers() >= 1
