@@ -37,6 +37,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 mod agent_to_all;
 mod agent_to_recorder;
+mod budget;
 mod channel_to_agent;
 mod crash;
 mod events;
@@ -49,13 +50,14 @@ mod wait;
 
 pub use agent_to_all::{AgentOutput, Broadcast, MAX_DIAG};
 pub use agent_to_recorder::Assignment;
+pub use budget::{Footprint, footprint, shm_directory};
 pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{
-    Bus, BusError, Ipc, Ports, RECORDER_BUFFER, handle_signals, publisher, remove_dead_node,
-    send_slice,
+    ASSIGNMENT_BUFFER, Bus, BusError, DELIVERED_BUFFER, Ipc, Ports, RECORDER_BUFFER,
+    handle_signals, publisher, remove_dead_node, send_slice,
 };
 pub use plant_to_agent::Measured;
 pub use plant_to_recorder::{TruthState, truth_flags};
@@ -66,8 +68,17 @@ pub use wait::{SLICE_ENV, SPIN_ENV, SpinPolicy, ask_for_short_slices, spin_budge
 pub type VehicleId = u32;
 /// The leader's id.
 pub const LEADER: VehicleId = 0;
-/// Most followers a run may have (sizes the fixed arrays of the scenario checks).
-pub const MAX_FOLLOWERS: usize = 16;
+/// Most followers a run may have: the capacity of [`Assignment`]'s per-car arrays.
+///
+/// Every other message's size is independent of the team (one car's output, one link) or is a
+/// slice sized when the run starts (measurements, truth, links), so the team is not capped by
+/// the bus but by what the machine holds (`fleet run` checks /dev/shm, file descriptors and
+/// processes before it starts, `src/launch.rs`). A re-assignment is the one message that lists
+/// the whole team and is sent by every car of it: a fixed type keeps it one `ZeroCopySend`
+/// value that the recorder reads as it reads every other, and a capacity twice the largest
+/// bundled team costs 7 kB a sample; its queues are short ([`ASSIGNMENT_BUFFER`]), since a car
+/// sends one per exclusion, so its memory grows with the team linearly, not with its square.
+pub const MAX_FOLLOWERS: usize = 128;
 
 /// User header of every per-tick slice message.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
