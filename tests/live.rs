@@ -80,7 +80,12 @@ impl Client {
 
     /// Read one message; returns (topic, log time, payload) for message data.
     fn next(&mut self) -> Option<(String, u64, Vec<u8>)> {
-        match self.ws.read().expect("reading the live view") {
+        self.try_next().expect("reading the live view")
+    }
+
+    /// [`Client::next`], or why the connection ended (the run's end closes it).
+    fn try_next(&mut self) -> Result<Option<(String, u64, Vec<u8>)>, tungstenite::Error> {
+        Ok(match self.ws.read()? {
             Message::Text(t) => {
                 let v: Value = serde_json::from_str(&t).unwrap();
                 if v["op"] == "advertise" {
@@ -98,7 +103,7 @@ impl Client {
                 Some((self.subs[&id].clone(), t, b[13..].to_vec()))
             }
             _ => None,
-        }
+        })
     }
 
     fn subscribe(&mut self, topics: &[String]) {
@@ -188,8 +193,16 @@ fn a_live_view_serves_the_logs_topics_and_a_stalled_client_changes_nothing_but_e
     let advertised = watcher.channels.clone();
     let mut got: Vec<(String, u64, Vec<u8>)> = Vec::new();
     let start = Instant::now();
+    // Reading may end early: on a loaded machine the processes can take seconds to start, and
+    // the run's end closes the connection (enough messages are asserted below).
     while start.elapsed() < Duration::from_secs(2) {
-        got.extend(watcher.next());
+        match watcher.try_next() {
+            Ok(m) => got.extend(m),
+            Err(e) => {
+                eprintln!("the live view closed after {:?}: {e}", start.elapsed());
+                break;
+            }
+        }
     }
     std::thread::sleep(STALL.saturating_sub(start.elapsed()));
     drop(stalled);

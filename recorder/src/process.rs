@@ -83,6 +83,41 @@ pub(crate) struct Subs {
     pub(crate) agents_per_tick: usize,
 }
 
+impl Subs {
+    /// The recorder's subscriptions, which the live view shares (without the links, when
+    /// `links` is false). IMPORTANT: the agents' outputs before the truth. Tick k + 1's outputs
+    /// are sent after the truth of k, so a late joiner's first tick after its first truth read is
+    /// whole ([`Collector::join_late`]); before tick 0 the order does not matter.
+    pub(crate) fn open(
+        ports: &Ports,
+        agents_per_tick: usize,
+        links: bool,
+    ) -> Result<Self, BusError> {
+        // Twice the truth's queue: see "Back-pressure" in the module documentation.
+        let agents = Ports::subscriber(&ports.agent_output, 2 * RECORDER_BUFFER, "agent output")?;
+        Ok(Self {
+            truth: Ports::subscriber(&ports.truth, RECORDER_BUFFER, "truth")?,
+            agents,
+            links: if links {
+                Some(Ports::subscriber(
+                    &ports.links,
+                    2 * RECORDER_BUFFER,
+                    "links",
+                )?)
+            } else {
+                None
+            },
+            events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
+            assignment: Ports::subscriber(
+                &ports.assignment,
+                ASSIGNMENT_BUFFER,
+                "formation/assignment",
+            )?,
+            agents_per_tick,
+        })
+    }
+}
+
 fn recv_err(service: &str) -> impl FnOnce(iceoryx2::port::ReceiveError) -> BusError + '_ {
     move |e| BusError::Iceoryx {
         what: "receive",
@@ -187,23 +222,7 @@ pub fn run(
 ) -> Result<Summary, Error> {
     let bus = Bus::open(prefix, "recorder", scenario.n_followers() + 1)?;
     let ports = bus.ports()?;
-    let subs = Subs {
-        truth: Ports::subscriber(&ports.truth, RECORDER_BUFFER, "truth")?,
-        // Twice the truth's queue: see "Back-pressure" in the module documentation.
-        agents: Ports::subscriber(&ports.agent_output, 2 * RECORDER_BUFFER, "agent output")?,
-        links: Some(Ports::subscriber(
-            &ports.links,
-            2 * RECORDER_BUFFER,
-            "links",
-        )?),
-        events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
-        assignment: Ports::subscriber(
-            &ports.assignment,
-            ASSIGNMENT_BUFFER,
-            "formation/assignment",
-        )?,
-        agents_per_tick: scenario.n_followers() + 1,
-    };
+    let subs = Subs::open(&ports, scenario.n_followers() + 1, true)?;
     let part = logfile::partial(out, prefix);
     let mut writer = LogWriter::create(&part, scenario, laws)?;
     let mut c = Collector::for_scenario(scenario);

@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use iceoryx2::prelude::PortFactory;
-use plant::bus::{Bus, Event, EventKind, Level, Ports, RECORDER_BUFFER, Role, publisher};
+use plant::bus::{Bus, Event, EventKind, Level, Role, publisher};
 use plant::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -119,17 +119,8 @@ pub fn run(
     bus.wait_until(RECORDER_WAIT, "the recorder's subscribers", || {
         ports.assignment.dynamic_config().number_of_subscribers() >= 1
     })?;
-    // IMPORTANT: the agents' outputs before the truth. Tick k + 1's outputs are sent after the
-    // truth of k, so the first tick after the first truth read is whole ([`Collector::join_late`]).
-    let agents = Ports::subscriber(&ports.agent_output, 2 * RECORDER_BUFFER, "agent output")?;
-    let subs = Subs {
-        truth: Ports::subscriber(&ports.truth, RECORDER_BUFFER, "truth")?,
-        agents,
-        links: None,
-        events: Ports::subscriber(&ports.events, RECORDER_BUFFER, "events")?,
-        assignment: Ports::subscriber(&ports.assignment, RECORDER_BUFFER, "formation/assignment")?,
-        agents_per_tick: scenario.n_followers() + 1,
-    };
+    // The links service has no subscriber slot to spare for the live view.
+    let subs = Subs::open(&ports, scenario.n_followers() + 1, false)?;
     let events = publisher(&ports.events, "events")?;
     let stream = LiveStream::new(ctx.clone());
     let served = stream.served();
