@@ -236,6 +236,28 @@ mod tests {
     use approx::assert_relative_eq;
     use plant::scenario::Pattern;
 
+    /// By brute force over `perms`: of the assignments within `tol` of the least cost, the
+    /// smallest in lexicographic order (what [`solve`] must return).
+    fn lex_min_optimum(
+        perms: &[Vec<usize>],
+        positions: &[[f64; 2]],
+        slots: &[[f64; 2]],
+        tol: f64,
+    ) -> Vec<usize> {
+        let costs: Vec<f64> = perms
+            .iter()
+            .map(|p| total_cost(positions, slots, p))
+            .collect();
+        let best = costs.iter().cloned().fold(f64::INFINITY, f64::min);
+        perms
+            .iter()
+            .zip(&costs)
+            .filter(|(_, c)| (**c - best).abs() < tol)
+            .map(|(p, _)| p.clone())
+            .min()
+            .unwrap()
+    }
+
     /// Every permutation of 0..n (Heap's algorithm), for the brute force.
     fn permutations(n: usize) -> Vec<Vec<usize>> {
         fn heap(k: usize, a: &mut Vec<usize>, out: &mut Vec<Vec<usize>>) {
@@ -305,20 +327,10 @@ mod tests {
             assert_eq!(solve(&positions, &slots).unwrap().0, sigma);
         }
         // Ties among optima: of all optimal σ the smallest in lexicographic order.
-        let perms = permutations(4);
-        let costs: Vec<f64> = perms
-            .iter()
-            .map(|p| total_cost(&positions, &slots, p))
-            .collect();
-        let best = costs.iter().cloned().fold(f64::INFINITY, f64::min);
-        let lex_min = perms
-            .iter()
-            .zip(&costs)
-            .filter(|(_, c)| (**c - best).abs() < 1e-9)
-            .map(|(p, _)| p.clone())
-            .min()
-            .unwrap();
-        assert_eq!(sigma, lex_min);
+        assert_eq!(
+            sigma,
+            lex_min_optimum(&permutations(4), &positions, &slots, 1e-9)
+        );
     }
 
     #[test]
@@ -381,18 +393,7 @@ mod tests {
                 let positions: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
                 let slots: Vec<[f64; 2]> = (0..n).map(|_| pt()).collect();
                 let (sigma, _) = solve(&positions, &slots).unwrap();
-                let costs: Vec<f64> = perms
-                    .iter()
-                    .map(|p| total_cost(&positions, &slots, p))
-                    .collect();
-                let best = costs.iter().cloned().fold(f64::INFINITY, f64::min);
-                let lex_min = perms
-                    .iter()
-                    .zip(&costs)
-                    .filter(|(_, c)| (**c - best).abs() < 1e-6)
-                    .map(|(p, _)| p.clone())
-                    .min()
-                    .unwrap();
+                let lex_min = lex_min_optimum(&perms, &positions, &slots, 1e-6);
                 assert_eq!(sigma, lex_min, "n = {n}: {positions:?} → {slots:?}");
             }
         }
