@@ -110,7 +110,7 @@ pub fn new_prefix() -> String {
         .unwrap_or(0);
     format!(
         "fleet{}x{:x}x{}_",
-        std::process::id(),
+        crate::session::front_pid(),
         nanos,
         COUNTER.fetch_add(1, Ordering::Relaxed)
     )
@@ -152,9 +152,6 @@ pub struct Finished {
     /// What the live view did, when it ran and ended well.
     pub live: Option<recorder::live::LiveSummary>,
 }
-
-/// The environment variable that keeps a run's processes in the launcher's session (`0`).
-pub const SESSIONS_ENV: &str = "FLEET_OWN_SESSIONS";
 
 struct Proc {
     name: String,
@@ -305,22 +302,12 @@ impl Spawner<'_> {
         // The run ends with its launcher, even with a `kill -9` of it: each process gets SIGTERM,
         // which every role takes as a termination, and the last one out cleans up
         // ([`crate::orphans`]).
-        // Each process in a session of its own: Linux's autogroup (on by default) then schedules
-        // it as a group of its own, beside whatever else runs in the user's shell, instead of one
-        // to one against every busy process of that session. Two `yes` loops in the fleet's
-        // shell took ch3-formation from ~12 k to ~2.3 k ticks/s (0.19); in sessions of their own,
-        // 13–14 k and 5.5–9.5 k (0.42–0.70; BENCHMARKS.md, "A busy machine"). The terminal's
-        // Ctrl-C and Ctrl-Z then reach the launcher alone, which stops the run on SIGINT.
-        // FLEET_OWN_SESSIONS=0 keeps them in the launcher's session, for comparison.
-        let own_session = std::env::var(SESSIONS_ENV).map_or(true, |v| v != "0");
-        // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl, getppid,
-        // _exit).
+        // They stay in the launcher's session, which is one of its own ([`crate::session`]): the
+        // scheduler takes the whole fleet as one group.
+        // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, _exit).
         unsafe {
             use std::os::unix::process::CommandExt;
             cmd.pre_exec(move || {
-                if own_session && libc::setsid() < 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }

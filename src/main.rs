@@ -19,12 +19,18 @@ mod laws;
 mod orphans;
 mod outlog;
 mod overrides;
+mod session;
 mod signals;
 
 use clap::Parser;
 
 fn main() {
     let cli = cmd::Cli::parse();
+    if cli.starts_fleets()
+        && let Some(code) = session::enter()
+    {
+        std::process::exit(code);
+    }
     let code = match cmd::execute(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -13,8 +13,8 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::util::{
-    TempDir, alive, bin, crash_scenario, describe, fleet, messages, partial_with, python_validate,
-    report, run_pids, shm_entries, wait_for_role,
+    TempDir, alive, bin, children_of, crash_scenario, describe, fleet, messages, partial_with,
+    python_validate, report, run_pids, shm_entries, wait_for_role,
 };
 
 /// A run of `scenario` writing `out` in `dir`, spawned.
@@ -411,6 +411,9 @@ fn a_killed_launcher_leaves_no_process_and_nothing_on_disk() {
         .collect();
     // Ticking: the log, a partial file while the run lasts, holds its first chunk.
     partial_with(&dir.0, 1_000_000);
+    // The process the user started waits for its copy in a session of its own, which launches
+    // the run (src/session.rs): that copy must go too.
+    let copies = children_of(pid);
     launcher.kill().unwrap();
     launcher.wait().unwrap();
     let killed = Instant::now();
@@ -424,7 +427,8 @@ fn a_killed_launcher_leaves_no_process_and_nothing_on_disk() {
             .collect()
     };
     loop {
-        let procs = run_pids(pid);
+        let mut procs = run_pids(pid);
+        procs.extend(copies.iter().copied().filter(|&p| alive(p)));
         let shm = shm_entries(&prefix);
         let tmp = in_tmp();
         if procs.is_empty() && shm.is_empty() && tmp.is_empty() {

@@ -1,9 +1,10 @@
 //! `fleet run --live`: a real Foxglove WebSocket client (tungstenite) against the real viewer
 //! process of a real fleet. Short: two runs of 6.5 s at wall-clock pace.
 //!
-//! The client offers the protocol under both its names, `foxglove.websocket.v1` and
-//! `foxglove.sdk.v1`, as current Foxglove and Lichtblick clients do: the `foxglove` crate's
-//! server (0.30) accepts only the second, the same protocol renamed.
+//! The watching client offers the protocol under its published name alone,
+//! `foxglove.websocket.v1`, as Foxglove Studio 1.x does, and is answered under it; the stalled one
+//! offers both names, as current Foxglove does, and gets `foxglove.sdk.v1`, the name the
+//! `foxglove` crate's server (0.30) knows (`recorder::live::front`).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::net::{TcpListener, TcpStream};
@@ -40,8 +41,22 @@ struct Client {
 }
 
 impl Client {
-    /// Connect to `addr` (retrying while the viewer starts) and read until `want` is advertised.
-    fn connect(addr: &str, want: &[&str]) -> Client {
+    /// Connect to `addr` (retrying while the viewer starts), offering the subprotocols `offer`
+    /// and expecting `answer`, and read until `want` is advertised.
+    fn connect(addr: &str, offer: &str, answer: &str, want: &[&str]) -> Client {
+        Self::connect_with(addr, offer, answer, want, None)
+    }
+
+    /// [`Client::connect`] with a receive buffer of `rcvbuf` bytes: on loopback the kernel
+    /// would otherwise buffer megabytes for a client that does not read (tcp_rmem's maximum
+    /// here is 32 MiB), a whole test run.
+    fn connect_with(
+        addr: &str,
+        offer: &str,
+        answer: &str,
+        want: &[&str],
+        rcvbuf: Option<libc::c_int>,
+    ) -> Client {
         let start = Instant::now();
         let stream = loop {
             match TcpStream::connect(addr) {
@@ -55,13 +70,29 @@ impl Client {
         stream
             .set_read_timeout(Some(Duration::from_secs(5)))
             .unwrap();
+        if let Some(bytes) = rcvbuf {
+            use std::os::fd::AsRawFd;
+            // SAFETY: setsockopt on our open socket, with a pointer to a live c_int and its size.
+            let r = unsafe {
+                libc::setsockopt(
+                    stream.as_raw_fd(),
+                    libc::SOL_SOCKET,
+                    libc::SO_RCVBUF,
+                    (&bytes as *const libc::c_int).cast(),
+                    std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+                )
+            };
+            assert_eq!(r, 0, "SO_RCVBUF: {}", std::io::Error::last_os_error());
+        }
         let mut req = format!("ws://{addr}").into_client_request().unwrap();
-        req.headers_mut().insert(
-            "Sec-WebSocket-Protocol",
-            "foxglove.websocket.v1, foxglove.sdk.v1".parse().unwrap(),
-        );
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", offer.parse().unwrap());
         let (ws, resp) = tungstenite::client(req, stream).expect("WebSocket handshake");
-        assert_eq!(resp.headers()["Sec-WebSocket-Protocol"], "foxglove.sdk.v1");
+        assert_eq!(
+            resp.headers()["Sec-WebSocket-Protocol"],
+            answer,
+            "offered {offer}"
+        );
         let mut c = Client {
             ws,
             channels: BTreeMap::new(),
@@ -185,8 +216,16 @@ fn a_live_view_serves_the_logs_topics_and_a_stalled_client_changes_nothing_but_e
 
     // A client that watches /scene and a car's state, and one that subscribes to everything and
     // then stops reading.
-    let mut watcher = Client::connect(&addr, &["/scene", STATE]);
-    let mut stalled = Client::connect(&addr, &["/scene", STATE]);
+    let old = "foxglove.websocket.v1";
+    let mut watcher = Client::connect(&addr, old, old, &["/scene", STATE]);
+    let both = "foxglove.websocket.v1, foxglove.sdk.v1";
+    let mut stalled = Client::connect_with(
+        &addr,
+        both,
+        "foxglove.sdk.v1",
+        &["/scene", STATE],
+        Some(32 * 1024),
+    );
     let all: Vec<String> = stalled.channels.keys().cloned().collect();
     stalled.subscribe(&all);
     watcher.subscribe(&["/scene".to_string(), STATE.to_string()]);
@@ -205,8 +244,17 @@ fn a_live_view_serves_the_logs_topics_and_a_stalled_client_changes_nothing_but_e
         }
     }
     std::thread::sleep(STALL.saturating_sub(start.elapsed()));
-    drop(stalled);
     drop(watcher);
+    // The stalled client reads again, to the run's end: the connection still works.
+    let mut after_stall = 0;
+    while let Ok(m) = stalled.try_next() {
+        after_stall += usize::from(m.is_some());
+    }
+    eprintln!("the stalled client read {after_stall} messages after its stall");
+    assert!(
+        after_stall > 0,
+        "the stalled client got nothing after its stall"
+    );
     let out = run.wait_with_output().unwrap();
     assert!(
         out.status.success(),
@@ -292,6 +340,30 @@ fn a_live_view_serves_the_logs_topics_and_a_stalled_client_changes_nothing_but_e
             .iter()
             .all(|e| e.contains("bus messages lost")),
         "{viewer_events:?}"
+    );
+    // The stalled client lost messages (5 s of every topic, ~5000 messages, more than its queue
+    // and its socket's buffers hold), and the viewer counted them.
+    let count = |after: &str| -> u64 {
+        viewer_events
+            .last()
+            .and_then(|e| e.split(after).next())
+            .and_then(|e| e.rsplit(", ").next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count before {after:?} in {viewer_events:?}"))
+    };
+    let (sent, dropped) = (count(" messages sent"), count(" dropped for slow clients"));
+    assert!(
+        dropped > 0,
+        "nothing dropped for the stalled client: {viewer_events:?}"
+    );
+    // It subscribed to every topic first, so every message sent was sent to it: it read each one
+    // that was not dropped, but for what the server may still discard when it stops at the
+    // run's end (its hand-over to the client's task is asynchronous; a few a run here, none
+    // in most): 1 % of the messages at most.
+    let accounted = after_stall as u64 + dropped;
+    assert!(
+        accounted <= sent && sent - accounted <= sent / 100,
+        "read {after_stall} + dropped {dropped} against {sent} sent"
     );
     for t in EVENTS {
         a.remove(t);

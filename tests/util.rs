@@ -361,6 +361,29 @@ pub fn run_pids(pid: u32) -> Vec<u32> {
     pids
 }
 
+/// Pids of the live children of process `pid` (from each process's `stat`: its parent).
+pub fn children_of(pid: u32) -> Vec<u32> {
+    let mut kids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(n) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        // After the command's `(name)`: state, then the parent's pid.
+        let parent = stat
+            .rsplit(')')
+            .next()
+            .and_then(|rest| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if parent == Some(pid) {
+            kids.push(n);
+        }
+    }
+    kids
+}
+
 /// Whether process `pid` still exists (a zombie counts as gone: it holds nothing).
 pub fn alive(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

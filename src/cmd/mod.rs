@@ -86,6 +86,26 @@ enum Command {
     /// Role: one vehicle's controller on the benchmark's Unix-socket transport.
     #[command(hide = true)]
     BenchAgent(bench::AgentArgs),
+    /// Role: `fleet bench --busy N`'s busy loops.
+    #[command(hide = true)]
+    BusyLoops { threads: usize },
+}
+
+impl Cli {
+    /// Whether the command starts fleets of processes: it then runs in a session of its own
+    /// ([`crate::session`]).
+    pub fn starts_fleets(&self) -> bool {
+        matches!(
+            self.command,
+            Command::Run(_)
+                | Command::Batch(_)
+                | Command::Bench(_)
+                | Command::Soak(_)
+                | Command::Stress(_)
+                | Command::SweepCh4(_)
+                | Command::CompareCh5(_)
+        )
+    }
 }
 
 /// Input errors (exit 2) are marked with this type in the error chain.
@@ -167,6 +187,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Viewer(a) => roles::viewer(a),
         Command::Agent(a) => roles::agent(a),
         Command::BenchAgent(a) => bench::agent(a),
+        Command::BusyLoops { threads } => bench::busy_loops(threads),
     }
 }
 

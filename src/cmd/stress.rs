@@ -54,7 +54,10 @@ pub struct Args {
     /// Latest moment of the signal after the run's processes are up, wall s.
     #[arg(long, default_value_t = 0.5)]
     pub delay_max: f64,
-    /// Longest pause of a SIGSTOP, wall s (each pause is drawn from [0.2, this]).
+    /// Shortest pause of a SIGSTOP, wall s.
+    #[arg(long, default_value_t = 0.2)]
+    pub pause_min: f64,
+    /// Longest pause of a SIGSTOP, wall s (each pause is drawn from [`--pause-min`, this]).
     #[arg(long, default_value_t = 5.0)]
     pub pause_max: f64,
     /// How long a run may take after its signal before it counts as hung, wall s.
@@ -124,7 +127,7 @@ pub fn plans(a: &Args) -> Vec<Plan> {
                 target: a.targets[rng.random_range(0..a.targets.len())],
                 sig: a.signals[rng.random_range(0..a.signals.len())],
                 delay_s: rng.random_range(0.0..=a.delay_max),
-                pause_s: rng.random_range(0.2..=a.pause_max.max(0.2)),
+                pause_s: rng.random_range(a.pause_min..=a.pause_max.max(a.pause_min)),
             }
         })
         .collect()
@@ -377,6 +380,7 @@ pub fn execute(a: Args) -> Result<i32> {
     for (name, v) in [
         ("--duration", a.duration),
         ("--delay-max", a.delay_max),
+        ("--pause-min", a.pause_min),
         ("--pause-max", a.pause_max),
         ("--timeout", a.timeout),
     ] {

@@ -1,6 +1,7 @@
 //! The live view (`fleet viewer`, started by `fleet run --live`): serves the running fleet to
-//! Foxglove over the Foxglove WebSocket protocol (`foxglove.websocket.v1`), with the `foxglove`
-//! crate's server.
+//! Foxglove over the Foxglove WebSocket protocol (`foxglove.websocket.v1`, which the `foxglove`
+//! crate's server calls `foxglove.sdk.v1`), with that crate's server behind a front door of
+//! ours ([`front`]: the old name, and a count of what a slow client lost).
 //!
 //! It is a process of its own, a reader of the bus like the recorder and never part of the
 //! lock-step or of the recorder's path. It subscribes once the recorder has (so that the plant
@@ -11,10 +12,10 @@
 //! topics, schemas and messages are the log's, so the run's layout (`fleet layout`) works live.
 //!
 //! It reads its queues without bound, so it never holds the fleet back by what a client does:
-//! the server queues at most [`BACKLOG`] messages per client and drops the oldest of a client
-//! that does not keep up. The viewer counts what it lost itself (ticks it could not complete
-//! since it joined) and reports it on `/events` (role `viewer`, once a second while it grows and
-//! at the end) and in its summary for the launcher.
+//! each client's queue holds at most [`BACKLOG`] messages, and the oldest of a client that does
+//! not keep up are dropped and counted ([`front`]). The viewer reports those and what it lost
+//! itself (ticks it could not complete since it joined) on `/events` (role `viewer`, once a
+//! second while either grows, and at the end) and in its summary for the launcher.
 //!
 //! A message that depends on what came before differs from the log's as far as the viewer was
 //! not there: `/scene`'s trails begin where the viewer joined the run.
@@ -22,6 +23,7 @@
 //! The links service has no subscriber to spare (every agent, the recorder, and the channel's
 //! own check take them all), so the live view carries no `/links/…` topics and no δ in `/plot`.
 
+pub mod front;
 pub mod stream;
 
 use std::net::SocketAddr;
@@ -43,14 +45,23 @@ use crate::process::{IDLE_WAIT, PLANT_GONE_QUIET, Subs, stop_requested};
 use crate::writer::LogWriter;
 use stream::LiveStream;
 
-/// Messages the server queues per client before it drops the oldest.
-pub const BACKLOG: usize = 4096;
+/// Messages queued per client before the oldest are dropped ([`front`]): the `foxglove`
+/// crate's own default. With the client's socket buffer ([`front`]) a client that stops
+/// reading holds about 3000 messages of the run, a second of a 4-car run at 1 kHz.
+pub const BACKLOG: usize = 1024;
+/// The server's own queue per client, which the front empties at once: deep enough never to
+/// fill, so that every drop is the front's and counted.
+const SERVER_BACKLOG: usize = 1 << 16;
 /// Ticks written between two reads of the bus at most.
 const TICKS_PER_PASS: usize = 64;
 /// How long the viewer waits for the recorder to subscribe before it gives up.
 const RECORDER_WAIT: Duration = Duration::from_secs(30);
 /// While losses grow, how often they are reported on `/events`.
 const REPORT_EVERY: Duration = Duration::from_secs(1);
+/// How long the server is given to hand its last messages to the clients' tasks.
+const HANDOVER_WAIT: Duration = Duration::from_millis(200);
+/// How long the viewer goes on writing to its clients after the run's end.
+const DRAIN_WAIT: Duration = Duration::from_secs(2);
 /// The default address of `--live`: loopback only.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 
@@ -65,6 +76,9 @@ pub struct LiveSummary {
     pub ticks: u64,
     /// Messages handed to the server while a client was subscribed to their topic.
     pub served: u64,
+    /// Messages dropped for clients that did not read them in time.
+    #[serde(default)]
+    pub dropped: u64,
     /// Bus messages of the ticks served that the viewer did not get (as the recorder counts).
     pub lost: u64,
 }
@@ -73,8 +87,8 @@ impl LiveSummary {
     /// The line the launcher prints and `/events` carries.
     pub fn line(&self) -> String {
         format!(
-            "live view on ws://{}: {} client connections, {} ticks served, {} messages sent to clients, {} bus messages lost",
-            self.addr, self.clients, self.ticks, self.served, self.lost
+            "live view on ws://{}: {} client connections, {} ticks served, {} messages sent, {} dropped for slow clients, {} bus messages lost",
+            self.addr, self.clients, self.ticks, self.served, self.dropped, self.lost
         )
     }
 }
@@ -102,16 +116,19 @@ pub fn run(
         addr: addr.to_string(),
         message: e.to_string(),
     };
+    let listener = std::net::TcpListener::bind(addr).map_err(|e| live_err(&e))?;
     let ctx = foxglove::Context::new();
     let clients = Arc::new(Clients::default());
     let server = ctx
         .websocket_server()
         .name(format!("fleet {}", scenario.name))
-        .bind(addr.ip().to_string(), addr.port())
-        .message_backlog_size(BACKLOG)
+        .bind("127.0.0.1", 0)
+        .message_backlog_size(SERVER_BACKLOG)
         .listener(clients.clone())
         .start_blocking()
         .map_err(|e| live_err(&e))?;
+    let backend = SocketAddr::from(([127, 0, 0, 1], server.port()));
+    let front = front::start(listener, backend, BACKLOG);
     eprintln!("fleet viewer: serving ws://{addr}");
     let bus = Bus::open(prefix, "viewer", scenario.n_followers() + 1)?;
     let ports = bus.ports()?;
@@ -147,7 +164,7 @@ pub fn run(
         let _ = events.send_copy(e);
     };
     let mut first_tick = None;
-    let mut reported_lost = 0;
+    let mut reported = (0, 0);
     let mut reported_at = Instant::now();
     let mut last_data = Instant::now();
     loop {
@@ -162,11 +179,12 @@ pub fn run(
         // The links never come to the viewer (see the module documentation).
         let wrote = c.write_ready(&mut w, TICKS_PER_PASS, true)?;
         summary.lost = c.losses().dropped();
-        if summary.lost > reported_lost && reported_at.elapsed() >= REPORT_EVERY {
+        summary.dropped = front.dropped();
+        if (summary.lost, summary.dropped) != reported && reported_at.elapsed() >= REPORT_EVERY {
             summary.clients = clients.connections.load(Ordering::Relaxed);
             summary.served = served.load(Ordering::Relaxed);
             send(&c, &summary, Level::Warning);
-            reported_lost = summary.lost;
+            reported = (summary.lost, summary.dropped);
             reported_at = Instant::now();
         }
         if c.done() || c.saw_end() {
@@ -187,9 +205,10 @@ pub fn run(
     c.flush_all(&mut w)?;
     summary.ticks = c.next_tick() - first_tick.unwrap_or(c.next_tick());
     summary.lost = c.losses().dropped();
+    summary.dropped = front.dropped();
     summary.clients = clients.connections.load(Ordering::Relaxed);
     summary.served = served.load(Ordering::Relaxed);
-    let level = if summary.lost > 0 {
+    let level = if summary.lost > 0 || summary.dropped > 0 {
         Level::Warning
     } else {
         Level::Info
@@ -197,6 +216,13 @@ pub fn run(
     send(&c, &summary, level);
     // Leave the bus at once: the plant waits for its truth's readers to go before it ends.
     drop(subs);
-    let _ = server.stop();
+    // The server hands what it was given to its client tasks asynchronously; stopping it at once
+    // would discard the last ticks' messages of every client.
+    std::thread::sleep(HANDOVER_WAIT);
+    server.stop().wait_blocking();
+    // What is queued for a client is written before the process ends; what a client that
+    // stopped reading for good never took is counted (in the launcher's line, the run's log
+    // being finished by now).
+    summary.dropped += front.drain(DRAIN_WAIT);
     Ok(summary)
 }

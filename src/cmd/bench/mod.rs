@@ -60,61 +60,85 @@ pub struct Args {
     /// Only the in-process columns (numerics, and numerics + log writing): no fleet is started.
     #[arg(long, conflicts_with_all = ["no_sockets", "realtime", "busy"])]
     pub in_process_only: bool,
-    /// Busy loops to run beside the multi-process fleet (threads of this process that never
-    /// pause, like `yes > /dev/null`): the fleet on a machine that something else keeps busy.
+    /// Busy loops to run beside the multi-process fleet (one process of N threads that never
+    /// pause, in a session of its own, like `yes > /dev/null` in the user's shell): the fleet on
+    /// a machine that something else keeps busy.
     #[arg(long, default_value_t = 0)]
     pub busy: usize,
 }
 
-/// Threads that keep CPUs busy while switched on, like `yes > /dev/null`.
+/// Busy loops beside the fleet, like two `yes > /dev/null` in the user's shell: one process
+/// (`fleet busy-loops N`, N threads that never pause) in a session of its own, stopped while
+/// switched off.
 ///
-/// IMPORTANT: started before the first fleet: a thread inherits its creator's scheduler slice,
-/// and the launcher asks for a short one (`plant::bus::ask_for_short_slices`), which a busy loop
-/// of someone else's would not have.
+/// A process of its own because the fleet runs in a session of its own ([`crate::session`]):
+/// threads of the bench would share the fleet's scheduling group, which no busy program of the
+/// user's does. Started before the first fleet, so it has the kernel's default scheduler slice
+/// and not the short one a launcher asks for (`plant::bus::ask_for_short_slices`), as someone
+/// else's busy loop would.
 struct Busy {
-    on: std::sync::Arc<std::sync::atomic::AtomicU8>,
-    threads: Vec<std::thread::JoinHandle<()>>,
+    child: Option<std::process::Child>,
 }
 
-const IDLE: u8 = 0;
-const SPIN: u8 = 1;
-const STOP: u8 = 2;
-
 impl Busy {
-    fn start(n: usize) -> Self {
-        use std::sync::atomic::{AtomicU8, Ordering};
-        let on = std::sync::Arc::new(AtomicU8::new(IDLE));
-        let threads = (0..n)
-            .map(|_| {
-                let on = on.clone();
-                std::thread::spawn(move || {
-                    let mut x = 0u64;
-                    loop {
-                        match on.load(Ordering::Relaxed) {
-                            SPIN => x = std::hint::black_box(x.wrapping_add(1)),
-                            IDLE => std::thread::sleep(std::time::Duration::from_millis(1)),
-                            _ => return,
-                        }
-                    }
-                })
-            })
-            .collect();
-        Self { on, threads }
+    fn start(n: usize) -> Result<Self> {
+        if n == 0 {
+            return Ok(Self { child: None });
+        }
+        let mut cmd = std::process::Command::new(std::env::current_exe()?);
+        cmd.arg("busy-loops")
+            .arg(n.to_string())
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null());
+        // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl).
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(|| {
+                if libc::setsid() < 0 || libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                libc::raise(libc::SIGSTOP);
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().context("starting the busy loops")?;
+        Ok(Self { child: Some(child) })
     }
 
     fn set(&self, spin: bool) {
-        let v = if spin { SPIN } else { IDLE };
-        self.on.store(v, std::sync::atomic::Ordering::Relaxed);
+        if let Some(c) = &self.child {
+            let sig = if spin { libc::SIGCONT } else { libc::SIGSTOP };
+            // SAFETY: kill(2) on our own child, reaped only in drop.
+            unsafe { libc::kill(c.id() as i32, sig) };
+        }
     }
 }
 
 impl Drop for Busy {
     fn drop(&mut self) {
-        self.on.store(STOP, std::sync::atomic::Ordering::Relaxed);
-        for t in self.threads.drain(..) {
-            let _ = t.join();
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
         }
     }
+}
+
+/// The hidden role `fleet busy-loops N`: N threads that never pause.
+pub fn busy_loops(n: usize) -> Result<i32> {
+    let threads: Vec<_> = (0..n)
+        .map(|_| {
+            std::thread::spawn(|| {
+                let mut x = 0u64;
+                loop {
+                    x = std::hint::black_box(x.wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        let _ = t.join();
+    }
+    Ok(0)
 }
 
 /// A bench scenario: `n` followers in two columns behind a virtual leader on a straight line,
@@ -249,7 +273,7 @@ pub fn execute(a: Args) -> Result<i32> {
 
 fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
-    let busy = Busy::start(a.busy);
+    let busy = Busy::start(a.busy)?;
     let opts = launch::LaunchOptions {
         quiet: false,
         ..Default::default()
