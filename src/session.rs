@@ -80,7 +80,16 @@ pub fn enter() -> Option<i32> {
     };
     let front = std::process::id();
     let mut cmd = Command::new(exe);
-    cmd.args(std::env::args_os().skip(1).collect::<Vec<OsString>>())
+    let args: Vec<OsString> = std::env::args_os().collect();
+    // The same command line as ours, argv[0] included: `ps` shows the two alike, and a tool that
+    // looks for a run's processes knows the copy by it (src/cmd/procs.rs).
+    {
+        use std::os::unix::process::CommandExt;
+        if let Some(arg0) = args.first() {
+            cmd.arg0(arg0);
+        }
+    }
+    cmd.args(&args[1.min(args.len())..])
         .env(FRONT_ENV, front.to_string());
     // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl, getppid, _exit).
     unsafe {

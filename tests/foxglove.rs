@@ -9,7 +9,9 @@
 
 use std::process::Command;
 
-use crate::util::{TempDir, bundled, foxglove_dir, root};
+use std::time::Duration;
+
+use crate::util::{TempDir, bin, bundled, foxglove_dir, root};
 
 /// The bundled scenarios (`fleet scenarios`).
 const BUNDLED: [&str; 8] = [
@@ -103,5 +105,85 @@ fn every_bundled_scenario_opens_in_foxglove_with_its_layout() {
         failures.is_empty(),
         "logs Foxglove does not show as it should:\n{}\n--- stderr:\n{stderr}",
         failures.join("\n")
+    );
+}
+
+/// A running fleet's live view (`fleet run --live`), opened as a user opens it: Foxglove Studio
+/// 1.48 in headless chromium connects over the Foxglove WebSocket protocol (it offers only
+/// `foxglove.websocket.v1`), with the layout of an earlier run of the scenario, lists the run's
+/// topics, and its 3D panel moves with the cars (`tests/foxglove/open-live.mjs`). The screenshot
+/// is `target/foxglove/live-ch3-reassignment.png`.
+#[test]
+#[ignore = "run by tests/run.sh on its own: a real Foxglove in headless chromium"]
+fn a_live_run_opens_in_foxglove_and_its_cars_move() {
+    let dir = TempDir::new("foxglove-live");
+    let shots = root().join("target/foxglove");
+    std::fs::create_dir_all(&shots).unwrap();
+    let layout = bundled("ch3-reassignment.toml", &[])
+        .dir
+        .join("ch3-reassignment.layout.json");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    // Long enough for Studio to start on a busy machine; ended by Ctrl-C once it has looked.
+    let mut run = Command::new(bin())
+        .current_dir(&dir.0)
+        .args(["run", "ch3-reassignment", "--realtime", "--duration", "120"])
+        .args(["--live", &addr, "--out", "live.mcap"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let shot = shots.join("live-ch3-reassignment.png");
+    let out = Command::new("node")
+        .arg(foxglove_dir().join("open-live.mjs"))
+        .arg(format!("ws://{addr}"))
+        .arg(&layout)
+        .arg(&shot)
+        .env("FOXGLOVE_LIVE_TIMEOUT_S", "90")
+        .output()
+        .expect("node");
+    // SAFETY: kill(2) on our own child: Ctrl-C, which ends the run and finishes its log.
+    unsafe { libc::kill(run.id() as i32, libc::SIGINT) };
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = run.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the run did not end on Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(run.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let result: serde_json::Value = stdout
+        .lines()
+        .find_map(|l| serde_json::from_str(l).ok())
+        .unwrap_or_else(|| {
+            panic!(
+                "no result from open-live.mjs:\n{stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    eprintln!("live: {result}");
+    assert!(
+        out.status.success() && result["ok"] == true,
+        "Foxglove did not show the live run: {result}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        status.code(),
+        Some(130),
+        "Ctrl-C ends the run with 130: {stderr}"
+    );
+    assert!(
+        stderr.contains(&format!("live view on ws://{addr}: 1 client connections")),
+        "the launcher's line: {stderr}"
     );
 }

@@ -10,8 +10,8 @@
 # - tests/foxglove/node_modules: @mcap/core, the reader Foxglove is built on, and Foxglove Studio
 #   1.48 with playwright-core, which drive Debian's chromium headless (tests/foxglove/setup.sh).
 # Then `cargo test --release --workspace`, with FLEET_TEST_PYTHON and FLEET_TEST_NODE naming them,
-# and last, on its own, the test that opens every bundled scenario's log in Foxglove Studio
-# (tests/foxglove.rs; ignored by a plain `cargo test`). Arguments go to the first cargo test.
+# and last, on their own, the tests that open every bundled scenario's log, and a running fleet's
+# live view, in Foxglove Studio (tests/foxglove.rs; ignored by a plain `cargo test`). Arguments go to the first cargo test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -49,4 +49,6 @@ bash tests/foxglove/setup.sh
 export FLEET_TEST_PYTHON=$venv/bin/python
 export FLEET_TEST_NODE=$root/tests/foxglove
 cargo test --release --workspace "$@"
-cargo test --release --workspace --test tests -- --ignored --exact foxglove::every_bundled_scenario_opens_in_foxglove_with_its_layout
+cargo test --release --workspace --test tests -- --ignored --exact \
+    foxglove::every_bundled_scenario_opens_in_foxglove_with_its_layout \
+    foxglove::a_live_run_opens_in_foxglove_and_its_cars_move

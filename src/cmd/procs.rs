@@ -1,6 +1,6 @@
 //! A run's processes as `/proc` shows them: the launcher spawns every role itself, so a run's
-//! processes are its launcher's children, and their command lines name the role, the vehicle and
-//! the run's iceoryx2 prefix. `soak` samples them; `stress` picks one to signal.
+//! processes are its launcher's children (of its copy in a session of its own: [`of_run`]), and
+//! their command lines name the role, the vehicle and the run's iceoryx2 prefix. `soak` samples them; `stress` picks one to signal.
 
 /// The children of process `parent`: (pid, command line).
 pub fn children_of(parent: u32) -> Vec<(u32, Vec<String>)> {
@@ -20,6 +20,23 @@ pub fn children_of(parent: u32) -> Vec<(u32, Vec<String>)> {
             Some((pid, args))
         })
         .collect()
+}
+
+/// The processes of the run that `fleet run` process `launcher` started. They are the children of
+/// its copy in a session of its own (src/session.rs), a child whose command line is the
+/// launcher's own; or its own children, when it runs the run itself (`FLEET_OWN_SESSIONS=0`).
+pub fn of_run(launcher: u32) -> Vec<(u32, Vec<String>)> {
+    let own = std::fs::read(format!("/proc/{launcher}/cmdline")).ok();
+    let mut out = Vec::new();
+    for (pid, args) in children_of(launcher) {
+        let copy = std::fs::read(format!("/proc/{pid}/cmdline")).ok() == own && own.is_some();
+        if copy {
+            out.extend(children_of(pid));
+        } else {
+            out.push((pid, args));
+        }
+    }
+    out
 }
 
 /// Field 4 of /proc/PID/stat, after the parenthesized command (which may hold spaces).

@@ -69,10 +69,11 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         );
     }
     let finished = launch::launch(&scenario, &out, &opts)?;
-    launch::outcome(&finished)?;
+    // Also when the run was interrupted (Ctrl-C is how a watched run usually ends).
     if let Some(l) = &finished.live {
         eprintln!("fleet: {}", l.line());
     }
+    launch::outcome(&finished)?;
     for c in &finished.casualties {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }

@@ -214,7 +214,7 @@ fn one(
     let t0 = Instant::now();
     let mut kids = Vec::new();
     while t0.elapsed() < Duration::from_secs(30) {
-        kids = procs::children_of(launcher);
+        kids = procs::of_run(launcher);
         if kids
             .iter()
             .any(|(_, args)| args.get(1).is_some_and(|r| r == "plant"))

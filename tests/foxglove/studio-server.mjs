@@ -92,7 +92,7 @@ export const HOST_HTML = `<!doctype html>
   ReactDOM.render(
     React.createElement(S.App, {
       deepLinks: [location.href],
-      dataSources: [new S.McapLocalDataSourceFactory(), new S.RemoteDataSourceFactory()],
+      dataSources: [new S.McapLocalDataSourceFactory(), new S.RemoteDataSourceFactory(), new S.FoxgloveWebSocketDataSourceFactory()],
       appConfiguration,
       layoutStorage,
       extensionLoaders: [],

@@ -142,6 +142,9 @@ pub struct LogWriter<W: Write + Seek> {
     /// `/plot` samples held back: (header, bytes), and their size.
     plot_batch: Vec<(MessageHeader, Vec<u8>)>,
     plot_batch_bytes: usize,
+    /// Whether `/plot` is held back in batches: in a file, yes (`plot.rs`); live, never, or a
+    /// viewer's plots would stay empty for the first batch's 20 s.
+    plot_batched: bool,
     tf_channel: u16,
     topic_of: BTreeMap<u16, String>,
     /// Schemas whose channels carry protobuf.
@@ -228,7 +231,7 @@ impl<W: Write + Seek> LogWriter<W> {
             // IMPORTANT: multi-threaded zstd output depends on the thread count, i.e. on the
             // machine; single-threaded output depends only on the input.
             .compression_threads(0);
-        Self::with_options(w, scenario, laws, path, opts)
+        Self::with_options(w, scenario, laws, path, opts, true)
     }
 
     /// A log for the live view ([`crate::live`]): the same records, unchunked and uncompressed,
@@ -243,7 +246,7 @@ impl<W: Write + Seek> LogWriter<W> {
             .emit_message_indexes(false)
             .emit_chunk_indexes(false)
             .emit_metadata_indexes(false);
-        Self::with_options(w, scenario, laws, path, opts)
+        Self::with_options(w, scenario, laws, path, opts, false)
     }
 
     fn with_options(
@@ -252,6 +255,7 @@ impl<W: Write + Seek> LogWriter<W> {
         laws: &Laws,
         path: &Path,
         opts: WriteOptions,
+        plot_batched: bool,
     ) -> Result<Self, Error> {
         let mut mcap = opts.create(w).map_err(Error::mcap(path))?;
         let m = Error::mcap(path);
@@ -321,6 +325,7 @@ impl<W: Write + Seek> LogWriter<W> {
             plot_links: crate::layout::faded_links(scenario).into_iter().collect(),
             plot_batch: Vec::new(),
             plot_batch_bytes: 0,
+            plot_batched,
             tf_channel: 0,
             topic_of: BTreeMap::new(),
             protobuf: BTreeSet::new(),

@@ -36,7 +36,10 @@ impl<W: Write + Seek> LogWriter<W> {
         self.plot_batch_bytes += bytes.len();
         self.plot_batch.push((header, bytes));
         let first = self.plot_batch[0].0.log_time;
-        if self.plot_batch_bytes >= PLOT_BATCH_BYTES || ns >= first + PLOT_BATCH_NS {
+        if !self.plot_batched
+            || self.plot_batch_bytes >= PLOT_BATCH_BYTES
+            || ns >= first + PLOT_BATCH_NS
+        {
             self.flush_plot()?;
         }
         Ok(())
