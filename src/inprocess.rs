@@ -85,7 +85,7 @@ pub fn simulate(
         let meas = sim.measurements();
         for (id, agent) in agents.iter_mut().enumerate() {
             let (out, ev, assignment) = agent.step(k, meas[id]);
-            assignments.extend(assignment);
+            assignments.extend(assignment.map(|a| *a));
             if sim.simulated(id as u32) {
                 sim.set_command(
                     id as u32,

@@ -213,7 +213,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         // is in, and by then this is too.
         if let Some(a) = assignment {
             assignment_pub
-                .send_copy(a)
+                .send_copy(*a)
                 .map_err(|e| ice_err(&name, "send", e))?;
         }
         out_pub

@@ -203,12 +203,13 @@ impl Agent {
     }
 
     /// Run tick `k` on measurement `m`; returns the output to publish, the law's events and the
-    /// re-assignment it solved this tick, if any (for `fleet/formation/assignment`).
+    /// re-assignment it solved this tick, if any (for `fleet/formation/assignment`). Boxed: the
+    /// bus form holds [`MAX_FOLLOWERS`] cars (7 KiB), and every tick would move it, `None` or not.
     pub fn step(
         &mut self,
         k: u64,
         m: Measured,
-    ) -> (AgentOutput, Vec<Event>, Option<bus::Assignment>) {
+    ) -> (AgentOutput, Vec<Event>, Option<Box<bus::Assignment>>) {
         let t = k as f64 * self.period;
         let mut out = AgentOutput {
             tick: k,
@@ -333,7 +334,7 @@ impl Agent {
                 ev
             })
             .collect();
-        let assignment = o.assignment.as_ref().map(|a| to_bus(k, a));
+        let assignment = o.assignment.as_ref().map(|a| Box::new(to_bus(k, a)));
         (out, events, assignment)
     }
 }
