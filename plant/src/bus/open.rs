@@ -21,6 +21,10 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::service::port_factory::{event as ev, publish_subscribe as ps};
 
 use super::names;
@@ -72,6 +76,51 @@ fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) 
         service,
         message: format!("{e:?}"),
     }
+}
+
+/// How often an `open_or_create` that failed as a pause inside it makes it fail is tried again.
+const PAUSED_RETRIES: usize = 3;
+
+/// `attempt` (a service's `open_or_create`), tried again when it failed as if the service did
+/// not exist.
+///
+/// IMPORTANT: iceoryx2's `open_or_create` gives up once its creation timeout, counted in wall
+/// time from its start, has passed, and reports the first error it saw. A process stopped inside
+/// it for longer (SIGSTOP, a debugger) — its open found nothing, the others created the service
+/// meanwhile, its create then found it there — fails with `DoesNotExist` for a service that
+/// exists. Found by `fleet stress ch3-formation --targets recorder --signals stop --pause-min 10
+/// --pause-max 10 --seed 8` (run 43: the recorder stopped 30 ms into its start for 10 s, and the
+/// run failed). Tried again, the service opens.
+fn opened<T, E: std::fmt::Debug>(
+    name: &str,
+    paused: fn(&E) -> bool,
+    mut attempt: impl FnMut() -> Result<Result<T, E>, BusError>,
+) -> Result<T, BusError> {
+    let mut tries = 0;
+    loop {
+        match attempt()? {
+            Ok(t) => return Ok(t),
+            Err(e) if paused(&e) && tries < PAUSED_RETRIES => tries += 1,
+            Err(e) => return Err(ice("open", name)(e)),
+        }
+    }
+}
+
+fn ps_paused(e: &PublishSubscribeOpenOrCreateError) -> bool {
+    matches!(
+        e,
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::DoesNotExist
+        ) | PublishSubscribeOpenOrCreateError::SystemInFlux
+    )
+}
+
+fn event_paused(e: &EventOpenOrCreateError) -> bool {
+    matches!(
+        e,
+        EventOpenOrCreateError::EventOpenError(EventOpenError::DoesNotExist)
+            | EventOpenOrCreateError::SystemInFlux
+    )
 }
 
 /// One process's handle on the run's bus.
@@ -174,102 +223,110 @@ impl Bus {
         let nodes = self.nodes();
         let svc = |name: &str| Self::service_name(name);
         let b = |name: &str| -> Result<_, BusError> { Ok(self.node.service_builder(&svc(name)?)) };
-        let measurements = b(names::MEASUREMENTS)?
-            .publish_subscribe::<[Measured]>()
-            .user_header::<TickHeader>()
-            // A late or dead agent must never stall the plant: it skips to the newest tick.
-            .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(8)
-            .history_size(0)
-            .max_publishers(1)
-            .max_subscribers(n + 1)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::MEASUREMENTS))?;
-        let truth = b(names::TRUTH)?
-            .publish_subscribe::<[TruthState]>()
-            .user_header::<TickHeader>()
-            // IMPORTANT: the recorder must not lose data, and iceoryx2's default overflow drops
-            // silently; back-pressure instead slows the fleet down to the recorder's pace.
-            .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
-            .history_size(0)
-            .max_publishers(1)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::TRUTH))?;
-        let agent_output = b(names::AGENT_OUTPUT)?
-            .publish_subscribe::<AgentOutput>()
-            .enable_safe_overflow(false)
-            // IMPORTANT: twice the truth's queue. A stalled recorder must block the plant (on its
-            // truth, between two ticks), not an agent: an agent blocked on its output would
-            // leave the plant waiting out the deadline, and the run would switch that car's
-            // motors off for as long as the recorder was stopped.
-            .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
-            .history_size(0)
-            .max_publishers(n)
-            .max_subscribers(4)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::AGENT_OUTPUT))?;
-        let links = b(names::LINKS)?
-            .publish_subscribe::<[LinkSample]>()
-            .user_header::<TickHeader>()
-            // A dead agent must not stall the channel; the recorder counts any gap it sees. Its
-            // queue is twice the others': back-pressure on the truth lets the plant run at most
-            // RECORDER_BUFFER ticks ahead of the recorder, so links never overflow it.
-            .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
-            .history_size(0)
-            .max_publishers(1)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::LINKS))?;
-        let delivered = b(names::DELIVERED)?
-            .publish_subscribe::<[LinkSample]>()
-            .user_header::<TickHeader>()
-            // As the measurements: a late or dead agent skips to the newest tick.
-            .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(DELIVERED_BUFFER)
-            .history_size(0)
-            .max_publishers(1)
-            .max_subscribers(n + 1)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::DELIVERED))?;
-        let events = b(names::EVENTS)?
-            .publish_subscribe::<Event>()
-            .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(RECORDER_BUFFER)
-            .history_size(0)
-            .max_publishers(n + 4)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::EVENTS))?;
-        let assignment = b(names::ASSIGNMENT)?
-            .publish_subscribe::<Assignment>()
-            .enable_safe_overflow(false)
-            .subscriber_max_buffer_size(ASSIGNMENT_BUFFER)
-            .history_size(0)
-            .max_publishers(n)
-            .max_subscribers(2)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(ice("open", names::ASSIGNMENT))?;
+        let measurements = opened(names::MEASUREMENTS, ps_paused, || {
+            Ok(b(names::MEASUREMENTS)?
+                .publish_subscribe::<[Measured]>()
+                .user_header::<TickHeader>()
+                // A late or dead agent must never stall the plant: it skips to the newest tick.
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(8)
+                .history_size(0)
+                .max_publishers(1)
+                .max_subscribers(n + 1)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let truth = opened(names::TRUTH, ps_paused, || {
+            Ok(b(names::TRUTH)?
+                .publish_subscribe::<[TruthState]>()
+                .user_header::<TickHeader>()
+                // IMPORTANT: the recorder must not lose data, and iceoryx2's default overflow drops
+                // silently; back-pressure instead slows the fleet down to the recorder's pace.
+                .enable_safe_overflow(false)
+                .subscriber_max_buffer_size(RECORDER_BUFFER)
+                .history_size(0)
+                .max_publishers(1)
+                .max_subscribers(2)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let agent_output = opened(names::AGENT_OUTPUT, ps_paused, || {
+            Ok(b(names::AGENT_OUTPUT)?
+                .publish_subscribe::<AgentOutput>()
+                .enable_safe_overflow(false)
+                // IMPORTANT: twice the truth's queue. A stalled recorder must block the plant (on its
+                // truth, between two ticks), not an agent: an agent blocked on its output would
+                // leave the plant waiting out the deadline, and the run would switch that car's
+                // motors off for as long as the recorder was stopped.
+                .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
+                .history_size(0)
+                .max_publishers(n)
+                .max_subscribers(4)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let links = opened(names::LINKS, ps_paused, || {
+            Ok(b(names::LINKS)?
+                .publish_subscribe::<[LinkSample]>()
+                .user_header::<TickHeader>()
+                // A dead agent must not stall the channel; the recorder counts any gap it sees. Its
+                // queue is twice the others': back-pressure on the truth lets the plant run at most
+                // RECORDER_BUFFER ticks ahead of the recorder, so links never overflow it.
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(2 * RECORDER_BUFFER)
+                .history_size(0)
+                .max_publishers(1)
+                .max_subscribers(2)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let delivered = opened(names::DELIVERED, ps_paused, || {
+            Ok(b(names::DELIVERED)?
+                .publish_subscribe::<[LinkSample]>()
+                .user_header::<TickHeader>()
+                // As the measurements: a late or dead agent skips to the newest tick.
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(DELIVERED_BUFFER)
+                .history_size(0)
+                .max_publishers(1)
+                .max_subscribers(n + 1)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let events = opened(names::EVENTS, ps_paused, || {
+            Ok(b(names::EVENTS)?
+                .publish_subscribe::<Event>()
+                .enable_safe_overflow(false)
+                .subscriber_max_buffer_size(RECORDER_BUFFER)
+                .history_size(0)
+                .max_publishers(n + 4)
+                .max_subscribers(2)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
+        let assignment = opened(names::ASSIGNMENT, ps_paused, || {
+            Ok(b(names::ASSIGNMENT)?
+                .publish_subscribe::<Assignment>()
+                .enable_safe_overflow(false)
+                .subscriber_max_buffer_size(ASSIGNMENT_BUFFER)
+                .history_size(0)
+                .max_publishers(n)
+                .max_subscribers(2)
+                .max_nodes(nodes)
+                .open_or_create())
+        })?;
         let event = |name: &str,
                      notifiers: usize,
                      listeners: usize|
          -> Result<ev::PortFactory<Ipc>, BusError> {
-            b(name)?
-                .event()
-                .max_notifiers(notifiers)
-                .max_listeners(listeners)
-                .max_nodes(nodes)
-                .open_or_create()
-                .map_err(ice("open", name))
+            opened(name, event_paused, || {
+                Ok(b(name)?
+                    .event()
+                    .max_notifiers(notifiers)
+                    .max_listeners(listeners)
+                    .max_nodes(nodes)
+                    .open_or_create())
+            })
         };
         Ok(Ports {
             measurements,
