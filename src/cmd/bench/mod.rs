@@ -21,8 +21,9 @@
 //! `--in-process-only` runs the in-process columns alone: the numerics and the log writer, no
 //! fleet, a steady load for timing the recorder's writer from outside.
 //!
-//! `--busy N` runs N busy loops beside the multi-process fleet (1.), as two `yes > /dev/null` in
-//! the same session would: the fleet on a machine that something else keeps busy.
+//! `--busy N` runs N busy loops beside the multi-process fleet (1.), one process in a session of
+//! its own, as two `yes > /dev/null` of the user's shell would be beside a fleet in its own
+//! session: the fleet on a machine that something else keeps busy.
 //!
 //! Speed is measured here, never asserted in a test.
 
