@@ -69,8 +69,8 @@ pub struct Args {
 }
 
 /// Busy loops beside the fleet, like two `yes > /dev/null` in the user's shell: one process
-/// (`fleet busy-loops N`, N threads that never pause) in a session of its own, stopped while
-/// switched off.
+/// (`fleet busy-loops N`, N threads that never pause) in a session of its own, stopped (SIGSTOP)
+/// while switched off.
 ///
 /// A process of its own because the fleet runs in a session of its own ([`crate::session`]):
 /// threads of the bench would share the fleet's scheduling group, which no busy program of the
@@ -98,12 +98,15 @@ impl Busy {
                 if libc::setsid() < 0 || libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
-                libc::raise(libc::SIGSTOP);
                 Ok(())
             });
         }
-        let child = cmd.spawn().context("starting the busy loops")?;
-        Ok(Self { child: Some(child) })
+        // IMPORTANT: stopped after the spawn, never before its exec: `spawn` waits for the exec.
+        let busy = Self {
+            child: Some(cmd.spawn().context("starting the busy loops")?),
+        };
+        busy.set(false);
+        Ok(busy)
     }
 
     fn set(&self, spin: bool) {
