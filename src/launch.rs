@@ -304,20 +304,7 @@ impl Spawner<'_> {
         // ([`crate::orphans`]).
         // They stay in the launcher's session, which is one of its own ([`crate::session`]): the
         // scheduler takes the whole fleet as one group.
-        // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, _exit).
-        unsafe {
-            use std::os::unix::process::CommandExt;
-            cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                // The launcher died before the prctl: nobody would ever tell this process.
-                if libc::getppid() as u32 != launcher {
-                    libc::_exit(1);
-                }
-                Ok(())
-            });
-        }
+        crate::session::dies_with_us(&mut cmd, libc::SIGTERM, false);
         cmd.envs(self.env.iter().map(|(k, v)| (k, v)))
             .env(LAUNCHER_ENV, launcher.to_string())
             .arg(role)

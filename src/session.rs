@@ -89,25 +89,9 @@ pub fn enter() -> Option<i32> {
             cmd.arg0(arg0);
         }
     }
-    cmd.args(&args[1.min(args.len())..])
+    cmd.args(args.iter().skip(1))
         .env(FRONT_ENV, front.to_string());
-    // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl, getppid, _exit).
-    unsafe {
-        use std::os::unix::process::CommandExt;
-        cmd.pre_exec(move || {
-            if libc::setsid() < 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            // The foreground process died before the prctl: nobody would ever tell us.
-            if libc::getppid() as u32 != front {
-                libc::_exit(1);
-            }
-            Ok(())
-        });
-    }
+    dies_with_us(&mut cmd, libc::SIGTERM, true);
     // The handlers before the spawn, so that no signal between the two is lost to the default
     // action (which would kill the foreground and leave the copy to its death signal).
     for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP, libc::SIGQUIT] {
@@ -157,6 +141,30 @@ pub fn enter() -> Option<i32> {
         }
         (None, None) => crate::cmd::EXIT_FAILED,
     })
+}
+
+/// Make the child that `cmd` starts get `signal` when this process dies (`PR_SET_PDEATHSIG`),
+/// even if that happened between fork and exec; and, with `new_session`, lead a session of its
+/// own (`setsid`).
+pub fn dies_with_us(cmd: &mut Command, signal: libc::c_int, new_session: bool) {
+    let parent = std::process::id();
+    // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl, getppid, _exit).
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(move || {
+            if new_session && libc::setsid() < 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::prctl(libc::PR_SET_PDEATHSIG, signal) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died before the prctl: nobody would ever tell this process.
+            if libc::getppid() as u32 != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
 }
 
 fn signal_name(sig: i32) -> &'static str {

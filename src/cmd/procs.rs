@@ -1,6 +1,7 @@
 //! A run's processes as `/proc` shows them: the launcher spawns every role itself, so a run's
 //! processes are its launcher's children (of its copy in a session of its own: [`of_run`]), and
-//! their command lines name the role, the vehicle and the run's iceoryx2 prefix. `soak` samples them; `stress` picks one to signal.
+//! their command lines name the role, the vehicle and the run's iceoryx2 prefix. `soak` samples
+//! them; `stress` picks one to signal.
 
 /// The children of process `parent`: (pid, command line).
 pub fn children_of(parent: u32) -> Vec<(u32, Vec<String>)> {

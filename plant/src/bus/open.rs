@@ -92,13 +92,15 @@ const PAUSED_RETRIES: usize = 3;
 /// --pause-max 10 --seed 8` (run 43: the recorder stopped 30 ms into its start for 10 s, and the
 /// run failed). Tried again, the service opens.
 fn opened<T, E: std::fmt::Debug>(
+    node: &Node<Ipc>,
     name: &str,
     paused: fn(&E) -> bool,
-    mut attempt: impl FnMut() -> Result<Result<T, E>, BusError>,
+    open: impl Fn(iceoryx2::service::builder::Builder<Ipc>) -> Result<T, E>,
 ) -> Result<T, BusError> {
+    let service = ServiceName::new(name).map_err(ice("service name", name))?;
     let mut tries = 0;
     loop {
-        match attempt()? {
+        match open(node.service_builder(&service)) {
             Ok(t) => return Ok(t),
             Err(e) if paused(&e) && tries < PAUSED_RETRIES => tries += 1,
             Err(e) => return Err(ice("open", name)(e)),
@@ -213,19 +215,13 @@ impl Bus {
         self.n_agents + 5
     }
 
-    fn service_name(name: &str) -> Result<ServiceName, BusError> {
-        ServiceName::new(name).map_err(ice("service name", name))
-    }
-
     /// Open (or create) every service of the run.
     pub fn ports(&self) -> Result<Ports, BusError> {
         let n = self.n_agents;
         let nodes = self.nodes();
-        let svc = |name: &str| Self::service_name(name);
-        let b = |name: &str| -> Result<_, BusError> { Ok(self.node.service_builder(&svc(name)?)) };
-        let measurements = opened(names::MEASUREMENTS, ps_paused, || {
-            Ok(b(names::MEASUREMENTS)?
-                .publish_subscribe::<[Measured]>()
+        let node = &self.node;
+        let measurements = opened(node, names::MEASUREMENTS, ps_paused, |b| {
+            b.publish_subscribe::<[Measured]>()
                 .user_header::<TickHeader>()
                 // A late or dead agent must never stall the plant: it skips to the newest tick.
                 .enable_safe_overflow(true)
@@ -234,11 +230,10 @@ impl Bus {
                 .max_publishers(1)
                 .max_subscribers(n + 1)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let truth = opened(names::TRUTH, ps_paused, || {
-            Ok(b(names::TRUTH)?
-                .publish_subscribe::<[TruthState]>()
+        let truth = opened(node, names::TRUTH, ps_paused, |b| {
+            b.publish_subscribe::<[TruthState]>()
                 .user_header::<TickHeader>()
                 // IMPORTANT: the recorder must not lose data, and iceoryx2's default overflow drops
                 // silently; back-pressure instead slows the fleet down to the recorder's pace.
@@ -248,11 +243,10 @@ impl Bus {
                 .max_publishers(1)
                 .max_subscribers(2)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let agent_output = opened(names::AGENT_OUTPUT, ps_paused, || {
-            Ok(b(names::AGENT_OUTPUT)?
-                .publish_subscribe::<AgentOutput>()
+        let agent_output = opened(node, names::AGENT_OUTPUT, ps_paused, |b| {
+            b.publish_subscribe::<AgentOutput>()
                 .enable_safe_overflow(false)
                 // IMPORTANT: twice the truth's queue. A stalled recorder must block the plant (on its
                 // truth, between two ticks), not an agent: an agent blocked on its output would
@@ -263,11 +257,10 @@ impl Bus {
                 .max_publishers(n)
                 .max_subscribers(4)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let links = opened(names::LINKS, ps_paused, || {
-            Ok(b(names::LINKS)?
-                .publish_subscribe::<[LinkSample]>()
+        let links = opened(node, names::LINKS, ps_paused, |b| {
+            b.publish_subscribe::<[LinkSample]>()
                 .user_header::<TickHeader>()
                 // A dead agent must not stall the channel; the recorder counts any gap it sees. Its
                 // queue is twice the others': back-pressure on the truth lets the plant run at most
@@ -278,11 +271,10 @@ impl Bus {
                 .max_publishers(1)
                 .max_subscribers(2)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let delivered = opened(names::DELIVERED, ps_paused, || {
-            Ok(b(names::DELIVERED)?
-                .publish_subscribe::<[LinkSample]>()
+        let delivered = opened(node, names::DELIVERED, ps_paused, |b| {
+            b.publish_subscribe::<[LinkSample]>()
                 .user_header::<TickHeader>()
                 // As the measurements: a late or dead agent skips to the newest tick.
                 .enable_safe_overflow(true)
@@ -291,41 +283,38 @@ impl Bus {
                 .max_publishers(1)
                 .max_subscribers(n + 1)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let events = opened(names::EVENTS, ps_paused, || {
-            Ok(b(names::EVENTS)?
-                .publish_subscribe::<Event>()
+        let events = opened(node, names::EVENTS, ps_paused, |b| {
+            b.publish_subscribe::<Event>()
                 .enable_safe_overflow(false)
                 .subscriber_max_buffer_size(RECORDER_BUFFER)
                 .history_size(0)
                 .max_publishers(n + 4)
                 .max_subscribers(2)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
-        let assignment = opened(names::ASSIGNMENT, ps_paused, || {
-            Ok(b(names::ASSIGNMENT)?
-                .publish_subscribe::<Assignment>()
+        let assignment = opened(node, names::ASSIGNMENT, ps_paused, |b| {
+            b.publish_subscribe::<Assignment>()
                 .enable_safe_overflow(false)
                 .subscriber_max_buffer_size(ASSIGNMENT_BUFFER)
                 .history_size(0)
                 .max_publishers(n)
                 .max_subscribers(2)
                 .max_nodes(nodes)
-                .open_or_create())
+                .open_or_create()
         })?;
         let event = |name: &str,
                      notifiers: usize,
                      listeners: usize|
          -> Result<ev::PortFactory<Ipc>, BusError> {
-            opened(name, event_paused, || {
-                Ok(b(name)?
-                    .event()
+            opened(node, name, event_paused, |b| {
+                b.event()
                     .max_notifiers(notifiers)
                     .max_listeners(listeners)
                     .max_nodes(nodes)
-                    .open_or_create())
+                    .open_or_create()
             })
         };
         Ok(Ports {

@@ -91,16 +91,7 @@ impl Busy {
             .arg(n.to_string())
             .stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::null());
-        // SAFETY: between fork and exec only async-signal-safe calls (setsid, prctl).
-        unsafe {
-            use std::os::unix::process::CommandExt;
-            cmd.pre_exec(|| {
-                if libc::setsid() < 0 || libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
+        crate::session::dies_with_us(&mut cmd, libc::SIGKILL, true);
         // IMPORTANT: stopped after the spawn, never before its exec: `spawn` waits for the exec.
         let busy = Self {
             child: Some(cmd.spawn().context("starting the busy loops")?),
