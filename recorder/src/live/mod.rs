@@ -46,8 +46,9 @@ use crate::writer::LogWriter;
 use stream::LiveStream;
 
 /// Messages queued per client before the oldest are dropped ([`front`]): the `foxglove`
-/// crate's own default. With the client's socket buffer ([`front`]) a client that stops
-/// reading holds about 3000 messages of the run, a second of a 4-car run at 1 kHz.
+/// crate's own default. With the socket buffers a client that stops reading holds about 3000
+/// messages of the run (tests/live.rs): a tenth of a second of a 4-car run at 1 kHz (~30 messages
+/// a tick), ~3 s of that test's run at 100 Hz.
 pub const BACKLOG: usize = 1024;
 /// The server's own queue per client, which the front empties at once: deep enough never to
 /// fill, so that every drop is the front's and counted.
