@@ -41,6 +41,7 @@ mod budget;
 mod channel_to_agent;
 mod crash;
 mod events;
+mod liveness;
 mod names;
 mod open;
 mod plant_to_agent;

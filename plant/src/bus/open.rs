@@ -7,8 +7,9 @@
 //! Waiting: the lock-step's waits are [`super::wait_ready`]'s (`wait.rs`); [`Bus::wait_until`]
 //! polls a condition, sleeping a millisecond between looks, for the waits off the lock-step's
 //! path (start-up, the end of a run). The bus's liveness ([`Bus::node_alive`],
-//! [`Bus::remove_dead`]) is iceoryx2's node list, asked only when someone has gone quiet; a node
-//! is dead when its process is gone, never because it is silent. [`handle_signals`] keeps a
+//! [`Bus::remove_dead`]) is iceoryx2's node list, asked only when someone has gone quiet and
+//! remembered (`liveness.rs`); a node is dead when its process is gone, never because it is
+//! silent. [`handle_signals`] keeps a
 //! stopped and continued process working: SIGINT and SIGTERM end a process, SIGSTOP/SIGCONT only
 //! pause it.
 
@@ -27,6 +28,7 @@ use iceoryx2::service::builder::publish_subscribe::{
 };
 use iceoryx2::service::port_factory::{event as ev, publish_subscribe as ps};
 
+use super::liveness::Liveness;
 use super::names;
 use super::{AgentOutput, Assignment, Event, LinkSample, Measured, TickHeader, TruthState};
 
@@ -133,6 +135,8 @@ pub struct Bus {
     pub n_agents: usize,
     /// The run's prefix.
     pub prefix: String,
+    /// Each node's process, as the node list last showed it ([`Bus::node_alive`]).
+    liveness: Liveness,
 }
 
 /// The typed port factories of a run.
@@ -208,6 +212,7 @@ impl Bus {
             node,
             n_agents,
             prefix: prefix.into(),
+            liveness: Liveness::default(),
         })
     }
 
@@ -355,22 +360,11 @@ impl Bus {
     /// internal error), or a list that failed part-way.
     ///
     /// This is the bus's liveness: every process that must know whether another one is there
-    /// asks here, only when that other one has gone quiet (a node list costs a directory scan).
+    /// asks here, when that other one has gone quiet. The node list is asked once per node; a
+    /// process it showed alive is then looked up in `/proc` (see `liveness.rs`), and only one
+    /// found gone there is asked of the list again.
     pub fn node_alive(&self, name: &str) -> bool {
-        use iceoryx2::node::{NodeState, NodeView};
-        let mut alive = false;
-        let listed = Node::<Ipc>::list(self.node.config(), |state| {
-            alive |= match &state {
-                NodeState::Alive(view) => view
-                    .details()
-                    .as_ref()
-                    .is_none_or(|d| d.name().as_str() == name),
-                NodeState::Inaccessible(_) | NodeState::Undefined(_) => true,
-                NodeState::Dead(_) => false,
-            };
-            CallbackProgression::Continue
-        });
-        alive || listed.is_err()
+        self.liveness.alive(self.node.config(), name)
     }
 
     /// Remove what the dead node `name` left on the bus: its ports leave every service, so that
