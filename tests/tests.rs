@@ -22,6 +22,9 @@ mod golden;
 mod house;
 // Every gain of every law, defaults included, refused by name as NaN or ±inf by `fleet check`.
 mod gains;
+// `fleet bench`'s sides do the same work: the fleet, the in-process run and both socket twins
+// write the same per-tick log.
+mod bench;
 // `fleet batch` campaigns: summary and aggregate files, `--set` products and bad keys, draws.
 mod batch;
 // `fleet plot` figures of ch3/ch4/ch5 fault runs (valid PNG and SVG, the error data equal to the

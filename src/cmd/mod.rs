@@ -86,6 +86,12 @@ enum Command {
     /// Role: one vehicle's controller on the benchmark's Unix-socket transport.
     #[command(hide = true)]
     BenchAgent(bench::AgentArgs),
+    /// Role: the channel of the benchmark's Unix-socket twin with the fleet's processes.
+    #[command(hide = true)]
+    BenchChannel(bench::ChannelArgs),
+    /// Role: the recorder of the benchmark's Unix-socket twin with the fleet's processes.
+    #[command(hide = true)]
+    BenchRecorder(bench::RecorderArgs),
     /// Role: `fleet bench --busy N`'s busy loops.
     #[command(hide = true)]
     BusyLoops { threads: usize },
@@ -187,6 +193,8 @@ pub fn execute(cli: Cli) -> anyhow::Result<i32> {
         Command::Viewer(a) => roles::viewer(a),
         Command::Agent(a) => roles::agent(a),
         Command::BenchAgent(a) => bench::agent(a),
+        Command::BenchChannel(a) => bench::channel(a),
+        Command::BenchRecorder(a) => bench::recorder(a),
         Command::BusyLoops { threads } => bench::busy_loops(threads),
     }
 }

@@ -10,10 +10,13 @@
 //! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
 //!    the price of the numerics alone; and the same again writing the log through
 //!    `recorder::LogWriter` on one thread, the recorder's own cost per tick.
-//! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets — the plant and
-//!    the channel in this process, one agent process per vehicle (`fleet bench-agent`), and the
-//!    same log written by a recorder thread ([`sockets`]) — the baseline iceoryx2 has to beat,
-//!    doing the same recording work.
+//! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets, two ways,
+//!    both writing the same log through `recorder::LogWriter`:
+//!    - *the fleet's processes* ([`split`]): a plant, a channel process, a recorder process and
+//!      one agent process per vehicle, with the fleet's hops — the like-for-like twin, the one
+//!      the iceoryx2 fleet is judged against (`iceoryx2 / sockets`);
+//!    - *one hub* ([`sockets`]): the plant, the channel and a recorder thread in one process, one
+//!      agent process per vehicle — the fewest processes and hops sockets allow, for reference.
 //!
 //! `--realtime` adds a run per size at wall-clock pace (1 tick per control period, as `fleet run
 //! --realtime`): the ticks that fell behind, the deadlines missed, and the CPU the fleet's
@@ -28,6 +31,7 @@
 //! Speed is measured here, never asserted in a test.
 
 mod sockets;
+mod split;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,6 +42,7 @@ use plant::Scenario;
 use crate::launch;
 
 pub use sockets::{AgentArgs, agent};
+pub use split::{ChannelArgs, RecorderArgs, channel, recorder};
 
 /// Arguments of `fleet bench`.
 #[derive(clap::Args, Debug)]
@@ -66,6 +71,10 @@ pub struct Args {
     /// a machine that something else keeps busy.
     #[arg(long, default_value_t = 0)]
     pub busy: usize,
+    /// Keep every log the bench writes in DIR/N-followers/ (the fleet's short and long runs, the
+    /// in-process run, the two socket twins'), to check that every side did the same work.
+    #[arg(long, value_name = "DIR")]
+    pub logs: Option<PathBuf>,
 }
 
 /// Busy loops beside the fleet, like two `yes > /dev/null` in the user's shell: one process
@@ -180,8 +189,16 @@ struct Row {
     fleet: Option<FleetRates>,
     inproc: f64,
     log: LogCost,
-    sockets: Option<f64>,
+    /// The Unix-socket twins: with the fleet's processes ([`split`]), and with one hub
+    /// ([`sockets`]).
+    sockets: Option<Sockets>,
     realtime: Option<Realtime>,
+}
+
+/// Ticks per second of the two Unix-socket twins.
+struct Sockets {
+    split: f64,
+    hub: f64,
 }
 
 /// The multi-process fleet's numbers of one size.
@@ -303,7 +320,10 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
         let sockets = if a.no_sockets || a.in_process_only {
             None
         } else {
-            Some(sockets::run(short, dir)?)
+            Some(Sockets {
+                split: split::run(short, dir)?,
+                hub: sockets::run(short, dir)?,
+            })
         };
         let realtime = if a.realtime {
             let rt = launch::LaunchOptions {
@@ -323,6 +343,9 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
         } else {
             None
         };
+        if let Some(keep) = &a.logs {
+            keep_logs(dir, &keep.join(format!("{n}-followers")))?;
+        }
         let row = Row {
             n: *n,
             links: short.links().len(),
@@ -343,7 +366,10 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
                 .and_then(|f| f.sustained)
                 .map_or("—".into(), |(m, p)| format!("mean {m:.0}, p10 {p:.0}")),
             row.inproc,
-            row.sockets.map_or("—".into(), |s| format!("{s:.0}"))
+            row.sockets.as_ref().map_or("—".into(), |s| format!(
+                "{:.0} (fleet's processes), {:.0} (one hub)",
+                s.split, s.hub
+            ))
         );
         rows.push(row);
     }
@@ -384,6 +410,20 @@ fn inprocess_with_log(s: &Scenario, out: &Path) -> Result<LogCost> {
     })
 }
 
+/// Copy every log in `dir` into `keep`.
+fn keep_logs(dir: &Path, keep: &Path) -> Result<()> {
+    std::fs::create_dir_all(keep)
+        .with_context(|| format!("--logs: creating {}", keep.display()))?;
+    for e in std::fs::read_dir(dir)? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "mcap") {
+            let to = keep.join(p.file_name().expect("a file"));
+            std::fs::copy(&p, &to).with_context(|| format!("--logs: writing {}", to.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// A rate or a dash.
 fn or_dash(x: Option<f64>, f: impl Fn(f64) -> String) -> String {
     x.map_or_else(|| "—".to_string(), f)
@@ -404,25 +444,27 @@ fn table(rows: &[Row], a: &Args) -> String {
         );
     }
     s += "\n";
-    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | plant loop, mean [ticks/s] | plant loop, 10th-percentile 1000-tick window [ticks/s] | Unix sockets + recorder [ticks/s] | iceoryx2 / sockets | in-process [ticks/s] | in-process + log [ticks/s] | messages per tick | log writing [µs/tick] | log writing per car [µs/tick] |\n";
-    s += "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    s += "| followers | links | iceoryx2 fleet + recorder [ticks/s] | × real time | plant loop, mean [ticks/s] | plant loop, 10th-percentile 1000-tick window [ticks/s] | Unix sockets, the fleet's processes [ticks/s] | iceoryx2 / sockets | Unix sockets, one hub [ticks/s] | iceoryx2 / one hub | in-process [ticks/s] | in-process + log [ticks/s] | messages per tick | log writing [µs/tick] | log writing per car [µs/tick] |\n";
+    s += "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for r in rows {
         let f = r.fleet.as_ref();
         let ipc = f.and_then(|f| f.ipc);
         let sustained = f.and_then(|f| f.sustained);
+        let split = r.sockets.as_ref().map(|s| s.split);
+        let hub = r.sockets.as_ref().map(|s| s.hub);
         let log_us = 1e6 * (1.0 / r.log.rate - 1.0 / r.inproc).max(0.0);
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.1} | {:.2} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.1} | {:.2} |\n",
             r.n,
             r.links,
             or_dash(ipc, |x| format!("{x:.0}")),
             or_dash(ipc, |x| format!("{:.1}", x / 1000.0)),
             or_dash(sustained.map(|x| x.0), |x| format!("{x:.0}")),
             or_dash(sustained.map(|x| x.1), |x| format!("{x:.0}")),
-            or_dash(r.sockets, |x| format!("{x:.0}")),
-            or_dash(ipc.zip(r.sockets).map(|(i, s)| i / s), |x| format!(
-                "{x:.2}"
-            )),
+            or_dash(split, |x| format!("{x:.0}")),
+            or_dash(ipc.zip(split).map(|(i, s)| i / s), |x| format!("{x:.2}")),
+            or_dash(hub, |x| format!("{x:.0}")),
+            or_dash(ipc.zip(hub).map(|(i, s)| i / s), |x| format!("{x:.2}")),
             r.inproc,
             r.log.rate,
             r.log.messages_per_tick,

@@ -33,21 +33,28 @@ pub struct AgentArgs {
     /// Vehicle id (0 = leader).
     #[arg(long)]
     vehicle: u32,
+    /// The channel's socket: the twin with the fleet's processes ([`super::split`]), where
+    /// `--socket` is the plant's.
+    #[arg(long, requires = "recorder")]
+    channel: Option<PathBuf>,
+    /// The recorder's socket (with `--channel`).
+    #[arg(long, requires = "channel")]
+    recorder: Option<PathBuf>,
 }
 
-const END: u64 = u64::MAX;
+pub(super) const END: u64 = u64::MAX;
 
 /// Ticks the recorder thread may be behind the lock-step before the hub waits for it.
 const RECORDER_QUEUE: usize = 64;
 
-fn put(w: &mut impl Write, xs: &[f64]) -> std::io::Result<()> {
+pub(super) fn put(w: &mut impl Write, xs: &[f64]) -> std::io::Result<()> {
     for x in xs {
         w.write_all(&x.to_le_bytes())?;
     }
     Ok(())
 }
 
-fn get<const N: usize>(r: &mut impl Read) -> std::io::Result<[f64; N]> {
+pub(super) fn get<const N: usize>(r: &mut impl Read) -> std::io::Result<[f64; N]> {
     let mut b = [0u8; 8];
     let mut out = [0.0; N];
     for x in out.iter_mut() {
@@ -57,9 +64,9 @@ fn get<const N: usize>(r: &mut impl Read) -> std::io::Result<[f64; N]> {
     Ok(out)
 }
 
-const BROADCAST: usize = 15;
+pub(super) const BROADCAST: usize = 15;
 
-fn broadcast_to(b: &Broadcast) -> [f64; BROADCAST] {
+pub(super) fn broadcast_to(b: &Broadcast) -> [f64; BROADCAST] {
     [
         b.x,
         b.y,
@@ -79,7 +86,7 @@ fn broadcast_to(b: &Broadcast) -> [f64; BROADCAST] {
     ]
 }
 
-fn broadcast_from(x: &[f64]) -> Broadcast {
+pub(super) fn broadcast_from(x: &[f64]) -> Broadcast {
     Broadcast {
         x: x[0],
         y: x[1],
@@ -98,9 +105,9 @@ fn broadcast_from(x: &[f64]) -> Broadcast {
 
 /// An agent's answer on the wire: τ (2), motors on, the broadcast, the reference (3), the number
 /// of diagnostics used and all of `diag`.
-const ANSWER: usize = 3 + BROADCAST + 3 + 1 + MAX_DIAG;
+pub(super) const ANSWER: usize = 3 + BROADCAST + 3 + 1 + MAX_DIAG;
 
-fn answer_to(o: &AgentOutput) -> [f64; ANSWER] {
+pub(super) fn answer_to(o: &AgentOutput) -> [f64; ANSWER] {
     let mut a = [0.0; ANSWER];
     a[..3].copy_from_slice(&[o.tau[0], o.tau[1], o.motors_on as f64]);
     a[3..3 + BROADCAST].copy_from_slice(&broadcast_to(&o.state));
@@ -111,7 +118,7 @@ fn answer_to(o: &AgentOutput) -> [f64; ANSWER] {
     a
 }
 
-fn answer_from(a: &[f64; ANSWER], tick: u64, t: f64, vehicle: VehicleId) -> AgentOutput {
+pub(super) fn answer_from(a: &[f64; ANSWER], tick: u64, t: f64, vehicle: VehicleId) -> AgentOutput {
     let r = 3 + BROADCAST;
     let mut diag = [0.0; MAX_DIAG];
     diag.copy_from_slice(&a[r + 4..]);
@@ -131,6 +138,9 @@ fn answer_from(a: &[f64; ANSWER], tick: u64, t: f64, vehicle: VehicleId) -> Agen
 /// The agent side: read (tick, measurement, links of tick − 1), step, answer.
 pub fn agent(a: AgentArgs) -> Result<i32> {
     let s: Scenario = serde_json::from_slice(&std::fs::read(&a.scenario)?)?;
+    if let (Some(channel), Some(recorder)) = (&a.channel, &a.recorder) {
+        return super::split::agent(&s, a.vehicle, &a.socket, channel, recorder);
+    }
     let mut agent = agents::runtime::Agent::new(&s, a.vehicle)?;
     let stream = UnixStream::connect(&a.socket).context("connecting to the bench hub")?;
     let mut r = BufReader::new(stream.try_clone()?);
