@@ -103,6 +103,66 @@ pub(super) fn broadcast_from(x: &[f64]) -> Broadcast {
     }
 }
 
+/// A link on the wire: from, to, faded, valid, δ, δ*, what was sent and what is received.
+pub(super) const LINK: usize = 6 + 2 * BROADCAST;
+
+pub(super) fn link_to(l: &LinkSample) -> [f64; LINK] {
+    let mut a = [0.0; LINK];
+    a[..6].copy_from_slice(&[
+        l.from as f64,
+        l.to as f64,
+        l.faded as f64,
+        l.valid as f64,
+        l.delta,
+        l.delta_mean,
+    ]);
+    a[6..6 + BROADCAST].copy_from_slice(&broadcast_to(&l.sent));
+    a[6 + BROADCAST..].copy_from_slice(&broadcast_to(&l.received));
+    a
+}
+
+pub(super) fn link_from(a: &[f64; LINK]) -> LinkSample {
+    LinkSample {
+        from: a[0] as u32,
+        to: a[1] as u32,
+        faded: a[2] as u32,
+        valid: a[3] as u32,
+        delta: a[4],
+        delta_mean: a[5],
+        sent: broadcast_from(&a[6..6 + BROADCAST]),
+        received: broadcast_from(&a[6 + BROADCAST..]),
+    }
+}
+
+/// A measurement on the wire: vehicle, motors on, x, y, φ, ψ, v, w.
+pub(super) const MEASURED: usize = 8;
+
+pub(super) fn measured_to(m: &Measured) -> [f64; MEASURED] {
+    [
+        m.vehicle as f64,
+        m.motors_on as f64,
+        m.x,
+        m.y,
+        m.phi,
+        m.psi,
+        m.v,
+        m.w,
+    ]
+}
+
+pub(super) fn measured_from(m: &[f64; MEASURED]) -> Measured {
+    Measured {
+        vehicle: m[0] as u32,
+        motors_on: m[1] as u32,
+        x: m[2],
+        y: m[3],
+        phi: m[4],
+        psi: m[5],
+        v: m[6],
+        w: m[7],
+    }
+}
+
 /// An agent's answer on the wire: τ (2), motors on, the broadcast, the reference (3), the number
 /// of diagnostics used and all of `diag`.
 pub(super) const ANSWER: usize = 3 + BROADCAST + 3 + 1 + MAX_DIAG;
@@ -154,35 +214,15 @@ pub fn agent(a: AgentArgs) -> Result<i32> {
         if tick == END {
             return Ok(0);
         }
-        let m = get::<8>(&mut r)?;
+        let m = measured_from(&get::<MEASURED>(&mut r)?);
         links.clear();
         for _ in 0..n_links as usize {
-            let l = get::<21>(&mut r)?;
-            links.push(LinkSample {
-                from: l[0] as u32,
-                to: l[1] as u32,
-                faded: l[2] as u32,
-                valid: l[3] as u32,
-                delta: l[4],
-                delta_mean: l[5],
-                sent: Broadcast::default(),
-                received: broadcast_from(&l[6..]),
-            });
+            links.push(link_from(&get::<LINK>(&mut r)?));
         }
         if tick > 0 {
             agent.hear(tick - 1, &links);
         }
-        let meas = Measured {
-            vehicle: m[0] as u32,
-            motors_on: m[1] as u32,
-            x: m[2],
-            y: m[3],
-            phi: m[4],
-            psi: m[5],
-            v: m[6],
-            w: m[7],
-        };
-        let (out, _, _) = agent.step(tick, meas);
+        let (out, _, _) = agent.step(tick, m);
         put(&mut w, &answer_to(&out))?;
         w.flush()?;
     }
@@ -265,33 +305,9 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
         for (id, (_, w)) in conns.iter_mut().enumerate() {
             let mine: Vec<&LinkSample> = samples.iter().filter(|l| l.to as usize == id).collect();
             put(w, &[f64::from_bits(k), mine.len() as f64])?;
-            let m = meas[id];
-            put(
-                w,
-                &[
-                    m.vehicle as f64,
-                    m.motors_on as f64,
-                    m.x,
-                    m.y,
-                    m.phi,
-                    m.psi,
-                    m.v,
-                    m.w,
-                ],
-            )?;
+            put(w, &measured_to(&meas[id]))?;
             for l in mine {
-                put(
-                    w,
-                    &[
-                        l.from as f64,
-                        l.to as f64,
-                        l.faded as f64,
-                        l.valid as f64,
-                        l.delta,
-                        l.delta_mean,
-                    ],
-                )?;
-                put(w, &broadcast_to(&l.received))?;
+                put(w, &link_to(l))?;
             }
             w.flush()?;
         }

@@ -30,10 +30,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use plant::Scenario;
-use plant::bus::{AgentOutput, LinkSample, Measured, TruthState, VehicleId};
+use plant::bus::{AgentOutput, LinkSample, TruthState, VehicleId};
 
 use super::sockets::{
-    ANSWER, BROADCAST, END, answer_from, answer_to, broadcast_from, broadcast_to, get, put,
+    ANSWER, BROADCAST, END, LINK, MEASURED, answer_from, answer_to, broadcast_from, broadcast_to,
+    get, link_from, link_to, measured_from, measured_to, put,
 };
 
 type Reader = BufReader<UnixStream>;
@@ -162,37 +163,6 @@ fn truth_from(x: &[f64; TRUTH]) -> TruthState {
     }
 }
 
-/// A link on the wire: from, to, faded, valid, δ, δ*, what was sent and what is received.
-const LINK: usize = 6 + 2 * BROADCAST;
-
-fn link_to(l: &LinkSample) -> [f64; LINK] {
-    let mut a = [0.0; LINK];
-    a[..6].copy_from_slice(&[
-        l.from as f64,
-        l.to as f64,
-        l.faded as f64,
-        l.valid as f64,
-        l.delta,
-        l.delta_mean,
-    ]);
-    a[6..6 + BROADCAST].copy_from_slice(&broadcast_to(&l.sent));
-    a[6 + BROADCAST..].copy_from_slice(&broadcast_to(&l.received));
-    a
-}
-
-fn link_from(a: &[f64; LINK]) -> LinkSample {
-    LinkSample {
-        from: a[0] as u32,
-        to: a[1] as u32,
-        faded: a[2] as u32,
-        valid: a[3] as u32,
-        delta: a[4],
-        delta_mean: a[5],
-        sent: broadcast_from(&a[6..6 + BROADCAST]),
-        received: broadcast_from(&a[6 + BROADCAST..]),
-    }
-}
-
 /// The agent side: (k, measurement) from the plant, links of k − 1 from the channel; its
 /// command to the plant, its broadcast to the channel, its whole output to the recorder.
 pub fn agent(
@@ -213,7 +183,7 @@ pub fn agent(
         if tick == END {
             return Ok(0);
         }
-        let m = get::<8>(&mut from_plant)?;
+        let m = measured_from(&get::<MEASURED>(&mut from_plant)?);
         if tick > 0 {
             let [n] = get::<1>(&mut from_channel)?;
             links.clear();
@@ -222,17 +192,7 @@ pub fn agent(
             }
             agent.hear(tick - 1, &links);
         }
-        let meas = Measured {
-            vehicle: m[0] as u32,
-            motors_on: m[1] as u32,
-            x: m[2],
-            y: m[3],
-            phi: m[4],
-            psi: m[5],
-            v: m[6],
-            w: m[7],
-        };
-        let (out, _, _) = agent.step(tick, meas);
+        let (out, _, _) = agent.step(tick, m);
         let answer = answer_to(&out);
         put(&mut to_plant, &answer[..3])?;
         to_plant.flush()?;
@@ -355,50 +315,40 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
     let ids = s.vehicle_ids();
     let mut children = Children(Vec::new());
     let plant_listener = UnixListener::bind(&plant_sock)?;
-    children.0.push(
-        Command::new(&exe)
-            .arg("bench-recorder")
-            .arg("--socket")
-            .arg(&recorder_sock)
-            .arg("--out")
-            .arg(dir.join("split.mcap"))
-            .arg("--scenario")
-            .arg(&scen)
-            .stdin(Stdio::null())
-            .spawn()?,
-    );
+    let out = dir.join("split.mcap");
+    children.0.push(spawn(
+        &exe,
+        &["bench-recorder"],
+        &[
+            ("--socket", &recorder_sock),
+            ("--out", &out),
+            ("--scenario", &scen),
+        ],
+    )?);
     wait_for(&recorder_sock)?;
-    children.0.push(
-        Command::new(&exe)
-            .arg("bench-channel")
-            .arg("--socket")
-            .arg(&channel_sock)
-            .arg("--plant")
-            .arg(&plant_sock)
-            .arg("--recorder")
-            .arg(&recorder_sock)
-            .arg("--scenario")
-            .arg(&scen)
-            .stdin(Stdio::null())
-            .spawn()?,
-    );
+    children.0.push(spawn(
+        &exe,
+        &["bench-channel"],
+        &[
+            ("--socket", &channel_sock),
+            ("--plant", &plant_sock),
+            ("--recorder", &recorder_sock),
+            ("--scenario", &scen),
+        ],
+    )?);
     wait_for(&channel_sock)?;
     let (_, mut to_recorder) = connect(&recorder_sock, PLANT)?;
     for &id in &ids {
-        children.0.push(
-            Command::new(&exe)
-                .args(["bench-agent", "--vehicle", &id.to_string()])
-                .arg("--socket")
-                .arg(&plant_sock)
-                .arg("--channel")
-                .arg(&channel_sock)
-                .arg("--recorder")
-                .arg(&recorder_sock)
-                .arg("--scenario")
-                .arg(&scen)
-                .stdin(Stdio::null())
-                .spawn()?,
-        );
+        children.0.push(spawn(
+            &exe,
+            &["bench-agent", "--vehicle", &id.to_string()],
+            &[
+                ("--socket", &plant_sock),
+                ("--channel", &channel_sock),
+                ("--recorder", &recorder_sock),
+                ("--scenario", &scen),
+            ],
+        )?);
     }
     let (mut agents, others) = sort_peers(accept(&plant_listener, ids.len() + 1)?, ids.len())?;
     let (_, mut from_channel, mut to_channel) = others
@@ -410,21 +360,8 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
     for k in 0..s.ticks() {
         let meas = sim.measurements();
         for (id, (_, w)) in agents.iter_mut().enumerate() {
-            let m = meas[id];
             put(w, &[f64::from_bits(k)])?;
-            put(
-                w,
-                &[
-                    m.vehicle as f64,
-                    m.motors_on as f64,
-                    m.x,
-                    m.y,
-                    m.phi,
-                    m.psi,
-                    m.v,
-                    m.w,
-                ],
-            )?;
+            put(w, &measured_to(&meas[id]))?;
             w.flush()?;
         }
         for (id, (r, _)) in agents.iter_mut().enumerate() {
@@ -472,6 +409,17 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
         let _ = std::fs::remove_file(p);
     }
     Ok(rate)
+}
+
+/// Start a process of the twin: `fleet ROLE… --flag PATH…`.
+fn spawn(exe: &Path, role: &[&str], paths: &[(&str, &Path)]) -> Result<Child> {
+    let mut c = Command::new(exe);
+    c.args(role).stdin(Stdio::null());
+    for (flag, path) in paths {
+        c.arg(flag).arg(path);
+    }
+    c.spawn()
+        .with_context(|| format!("starting the socket twin's {}", role[0]))
 }
 
 /// The twin's processes; any still running when the bench gives up are killed.
