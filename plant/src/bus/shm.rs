@@ -61,18 +61,36 @@ pub fn live_nodes(prefix: &str) -> usize {
 }
 
 /// Remove every [`leftovers`] of `prefix`; returns how many entries went.
+///
+/// A node's details live in a directory of its own, named by its node id alone
+/// (`nodes/<id>/<prefix>node.details`): once its files are gone, the emptied directory goes too,
+/// or every run would leave a few behind, and every node list on the machine would scan them.
 pub fn remove_leftovers(prefix: &str) -> usize {
-    leftovers(prefix)
+    let nodes = PathBuf::from(Bus::base_config().global.root_path().to_string()).join("nodes");
+    let mut emptied = Vec::new();
+    let removed = leftovers(prefix)
         .into_iter()
         .filter(|p| {
             let is_dir = fs::symlink_metadata(p).is_ok_and(|m| m.is_dir());
-            if is_dir {
+            let gone = if is_dir {
                 fs::remove_dir_all(p).is_ok()
             } else {
                 fs::remove_file(p).is_ok()
+            };
+            if gone
+                && let Some(parent) = p.parent()
+                && parent.parent() == Some(nodes.as_path())
+            {
+                emptied.push(parent.to_path_buf());
             }
+            gone
         })
-        .count()
+        .count();
+    for dir in emptied {
+        // Only if empty: a directory that still holds anything is not only this run's.
+        let _ = fs::remove_dir(dir);
+    }
+    removed
 }
 
 #[cfg(test)]
@@ -90,10 +108,15 @@ mod tests {
             found.iter().any(|f| !f.starts_with("/dev/shm")),
             "{found:?}"
         );
+        let node_dir = PathBuf::from(Bus::base_config().global.root_path().to_string())
+            .join("nodes")
+            .join(bus.node.id().value().to_string());
+        assert!(node_dir.is_dir(), "{node_dir:?}");
         // A process killed with its run open leaves exactly this behind.
         std::mem::forget(ports);
         std::mem::forget(bus);
         assert_eq!(remove_leftovers(&p), found.len());
         assert!(leftovers(&p).is_empty());
+        assert!(!node_dir.exists(), "the node's emptied directory stays: {node_dir:?}");
     }
 }
