@@ -30,8 +30,10 @@
 //!
 //! Speed is measured here, never asserted in a test.
 
+mod agent;
 mod sockets;
 mod split;
+mod wire;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -41,7 +43,7 @@ use plant::Scenario;
 
 use crate::launch;
 
-pub use sockets::{AgentArgs, agent};
+pub use agent::{AgentArgs, agent};
 pub use split::{ChannelArgs, RecorderArgs, channel, recorder};
 
 /// Arguments of `fleet bench`.

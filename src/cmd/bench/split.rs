@@ -32,7 +32,7 @@ use anyhow::{Context, Result, bail};
 use plant::Scenario;
 use plant::bus::{AgentOutput, LinkSample, TruthState, VehicleId};
 
-use super::sockets::{
+use super::wire::{
     ANSWER, BROADCAST, END, LINK, MEASURED, answer_from, answer_to, broadcast_from, broadcast_to,
     get, link_from, link_to, measured_from, measured_to, put,
 };
