@@ -117,6 +117,9 @@ mod tests {
         std::mem::forget(bus);
         assert_eq!(remove_leftovers(&p), found.len());
         assert!(leftovers(&p).is_empty());
-        assert!(!node_dir.exists(), "the node's emptied directory stays: {node_dir:?}");
+        assert!(
+            !node_dir.exists(),
+            "the node's emptied directory stays: {node_dir:?}"
+        );
     }
 }
