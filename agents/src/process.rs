@@ -139,8 +139,9 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             })
             .map_err(bus_err)?;
             // IMPORTANT: `ready` is also false after a stale wake-up (a notification left
-            // pending while spinning), a fifth of all ticks; only a real silence may cost a node
-            // list, which is a directory scan that parses every node's TOML.
+            // pending while spinning), a fifth of all ticks; only a real silence may cost a
+            // liveness question (a /proc read; a node list, which parses every node's TOML, the
+            // first time and for a process found gone: `plant::bus` liveness.rs).
             if !ready && last_tick.elapsed() >= TICK_SILENCE {
                 bus.alive().map_err(bus_err)?;
                 // Before tick 0 the plant may simply not have started yet.

@@ -130,8 +130,9 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             let waited = Instant::now();
             let woken = wait_ready(&inbox, wait, || outputs.has_samples().unwrap_or(true))?;
             // IMPORTANT: `woken` is also false after a stale wake-up (a notification left pending
-            // while spinning), many times a second; only a whole silent slice may cost node lists
-            // (a directory scan that parses every node's TOML, per sender asked).
+            // while spinning), many times a second; only a whole silent slice may cost liveness
+            // questions, one per sender asked (a /proc read; a node list, which parses every
+            // node's TOML, the first time: `plant::bus` liveness.rs).
             if !woken && waited.elapsed() >= wait {
                 bus.alive()?;
                 if first_seen.is_some() {

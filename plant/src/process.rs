@@ -369,8 +369,8 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true)
             })?;
             // IMPORTANT: `ready` is also false after a stale wake-up (a notification left pending
-            // while spinning); only a whole silent slice may cost node lists (a directory scan
-            // that parses every node's TOML).
+            // while spinning); only a whole silent slice may cost liveness questions (a /proc
+            // read; a node list, which parses every node's TOML, the first time: bus/liveness.rs).
             if !ready && now.elapsed() >= slice {
                 bus.alive()?;
                 // A whole wait slice without links: is the channel still there?

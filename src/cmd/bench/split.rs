@@ -30,11 +30,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use plant::Scenario;
-use plant::bus::{AgentOutput, LinkSample, TruthState, VehicleId};
+use plant::bus::{AgentOutput, LinkSample, VehicleId};
 
 use super::wire::{
-    ANSWER, BROADCAST, END, LINK, MEASURED, answer_from, answer_to, broadcast_from, broadcast_to,
-    get, link_from, link_to, measured_from, measured_to, put,
+    ANSWER, BROADCAST, END, LINK, MEASURED, TRUTH, answer_from, answer_to, broadcast_from,
+    broadcast_to, get, link_from, link_to, measured_from, measured_to, put, truth_from, truth_to,
 };
 
 type Reader = BufReader<UnixStream>;
@@ -124,43 +124,6 @@ fn sort_peers(
         .map(|(id, c)| c.with_context(|| format!("agent {id} did not connect")))
         .collect::<Result<_>>()?;
     Ok((agents, others))
-}
-
-const TRUTH: usize = 14;
-
-fn truth_to(s: &TruthState) -> [f64; TRUTH] {
-    [
-        s.vehicle as f64,
-        s.flags as f64,
-        s.x,
-        s.y,
-        s.phi,
-        s.psi,
-        s.v,
-        s.w,
-        s.tau_cmd[0],
-        s.tau_cmd[1],
-        s.tau_applied[0],
-        s.tau_applied[1],
-        s.disturbance[0],
-        s.disturbance[1],
-    ]
-}
-
-fn truth_from(x: &[f64; TRUTH]) -> TruthState {
-    TruthState {
-        vehicle: x[0] as u32,
-        flags: x[1] as u32,
-        x: x[2],
-        y: x[3],
-        phi: x[4],
-        psi: x[5],
-        v: x[6],
-        w: x[7],
-        tau_cmd: [x[8], x[9]],
-        tau_applied: [x[10], x[11]],
-        disturbance: [x[12], x[13]],
-    }
 }
 
 /// The agent side: (k, measurement) from the plant, links of k − 1 from the channel; its
@@ -325,7 +288,7 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
             ("--scenario", &scen),
         ],
     )?);
-    wait_for(&recorder_sock)?;
+    wait_for(&recorder_sock, children.0.last_mut().expect("just started"))?;
     children.0.push(spawn(
         &exe,
         &["bench-channel"],
@@ -336,7 +299,7 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
             ("--scenario", &scen),
         ],
     )?);
-    wait_for(&channel_sock)?;
+    wait_for(&channel_sock, children.0.last_mut().expect("just started"))?;
     let (_, mut to_recorder) = connect(&recorder_sock, PLANT)?;
     for &id in &ids {
         children.0.push(spawn(
@@ -438,52 +401,17 @@ impl Drop for Children {
     }
 }
 
-/// Wait until a role has bound its socket (it is a process of its own, started just before).
-fn wait_for(sock: &Path) -> Result<()> {
+/// Wait until `role`, a process of its own started just before, has bound its socket.
+fn wait_for(sock: &Path, role: &mut Child) -> Result<()> {
     let t0 = Instant::now();
     while !sock.exists() {
+        if let Some(status) = role.try_wait()? {
+            bail!("socket twin: the process that was to bind {sock:?} ended first ({status})");
+        }
         if t0.elapsed().as_secs() > 30 {
             bail!("socket twin: {sock:?} did not appear within 30 s");
         }
         std::thread::sleep(std::time::Duration::from_millis(1));
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn truth_and_links_cross_the_wire_whole() {
-        let t = TruthState {
-            vehicle: 3,
-            flags: 1,
-            x: 1.0,
-            w: -2.0,
-            tau_applied: [0.5, -0.25],
-            disturbance: [0.0, 7.0],
-            ..TruthState::default()
-        };
-        assert_eq!(truth_from(&truth_to(&t)), t);
-        let mut l = LinkSample {
-            from: 2,
-            to: 5,
-            faded: 1,
-            valid: 1,
-            delta: 0.93,
-            delta_mean: 0.95,
-            ..LinkSample::default()
-        };
-        l.sent.x = 4.0;
-        l.received.x = 3.72;
-        l.received.team = 9;
-        let back = link_from(&link_to(&l));
-        assert_eq!((back.from, back.to, back.faded, back.valid), (2, 5, 1, 1));
-        assert_eq!((back.delta, back.delta_mean), (0.93, 0.95));
-        assert_eq!(
-            (back.sent.x, back.received.x, back.received.team),
-            (4.0, 3.72, 9)
-        );
-    }
 }

@@ -4,7 +4,7 @@
 
 use std::io::{Read, Write};
 
-use plant::bus::{AgentOutput, Broadcast, LinkSample, MAX_DIAG, Measured, VehicleId};
+use plant::bus::{AgentOutput, Broadcast, LinkSample, MAX_DIAG, Measured, TruthState, VehicleId};
 
 /// The tick that ends a run.
 pub(super) const END: u64 = u64::MAX;
@@ -157,6 +157,44 @@ pub(super) fn answer_from(a: &[f64; ANSWER], tick: u64, t: f64, vehicle: Vehicle
     }
 }
 
+/// The plant's truth of one car on the wire, in [`TruthState`]'s order.
+pub(super) const TRUTH: usize = 14;
+
+pub(super) fn truth_to(s: &TruthState) -> [f64; TRUTH] {
+    [
+        s.vehicle as f64,
+        s.flags as f64,
+        s.x,
+        s.y,
+        s.phi,
+        s.psi,
+        s.v,
+        s.w,
+        s.tau_cmd[0],
+        s.tau_cmd[1],
+        s.tau_applied[0],
+        s.tau_applied[1],
+        s.disturbance[0],
+        s.disturbance[1],
+    ]
+}
+
+pub(super) fn truth_from(x: &[f64; TRUTH]) -> TruthState {
+    TruthState {
+        vehicle: x[0] as u32,
+        flags: x[1] as u32,
+        x: x[2],
+        y: x[3],
+        phi: x[4],
+        psi: x[5],
+        v: x[6],
+        w: x[7],
+        tau_cmd: [x[8], x[9]],
+        tau_applied: [x[10], x[11]],
+        disturbance: [x[12], x[13]],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,5 +220,38 @@ mod tests {
         assert_eq!(back.diag, o.diag);
         assert_eq!((back.state.x, back.state.slot), (7.0, 2));
         assert_eq!((back.tick, back.vehicle), (12, 4));
+    }
+
+    #[test]
+    fn truth_and_links_cross_the_wire_whole() {
+        let t = TruthState {
+            vehicle: 3,
+            flags: 1,
+            x: 1.0,
+            w: -2.0,
+            tau_applied: [0.5, -0.25],
+            disturbance: [0.0, 7.0],
+            ..TruthState::default()
+        };
+        assert_eq!(truth_from(&truth_to(&t)), t);
+        let mut l = LinkSample {
+            from: 2,
+            to: 5,
+            faded: 1,
+            valid: 1,
+            delta: 0.93,
+            delta_mean: 0.95,
+            ..LinkSample::default()
+        };
+        l.sent.x = 4.0;
+        l.received.x = 3.72;
+        l.received.team = 9;
+        let back = link_from(&link_to(&l));
+        assert_eq!((back.from, back.to, back.faded, back.valid), (2, 5, 1, 1));
+        assert_eq!((back.delta, back.delta_mean), (0.93, 0.95));
+        assert_eq!(
+            (back.sent.x, back.received.x, back.received.team),
+            (4.0, 3.72, 9)
+        );
     }
 }
