@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use plant::Scenario;
 use plant::bus::{
-    Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Measured, Ports, VehicleId, agent_node,
+    Bell, Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Measured, Ports, VehicleId, agent_node,
     publisher, vehicle_name, wait_ready,
 };
 use plant::scenario::CrashProcess;
@@ -90,13 +90,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let meas = Ports::subscriber(&ports.measurements, 8, "measurements").map_err(bus_err)?;
     let links = Ports::subscriber(&ports.delivered, DELIVERED_BUFFER, "channel/delivered")
         .map_err(bus_err)?;
-    let tick_listener = Ports::listener(&ports.tick, "tick").map_err(bus_err)?;
     let out_pub = publisher(&ports.agent_output, "agents/output").map_err(bus_err)?;
     let events_pub = publisher(&ports.events, "events").map_err(bus_err)?;
     let assignment_pub = publisher(&ports.assignment, "formation/assignment").map_err(bus_err)?;
-    let channel_inbox = Ports::notifier(&ports.channel_inbox, "channel/inbox").map_err(bus_err)?;
-    // Opened once the channel has died: then the plant hears from the agents directly.
-    let mut plant_inbox = None;
+    let bells = &ports.bells;
     let sink = !s.links().iter().any(|&(from, _)| from == me);
     let crash = CrashSchedule::new(s, CrashProcess::Agent, Some(me));
 
@@ -134,14 +131,13 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
             if k == 0 && last_tick.elapsed() > PLANT_TIMEOUT {
                 return Err(AgentError::PlantGone(name.clone(), PLANT_TIMEOUT));
             }
-            let ready = wait_ready(&tick_listener, Duration::from_millis(100), || {
+            let ready = wait_ready(bells, Bell::Tick, Duration::from_millis(100), || {
                 meas.has_samples().unwrap_or(true)
             })
             .map_err(bus_err)?;
-            // IMPORTANT: `ready` is also false after a stale wake-up (a notification left
-            // pending while spinning), a fifth of all ticks; only a real silence may cost a
-            // liveness question (a /proc read; a node list, which parses every node's TOML, the
-            // first time and for a process found gone: `plant::bus` liveness.rs).
+            // IMPORTANT: `ready` is also false after a wake-up by a signal; only a real silence
+            // may cost a liveness question (a /proc read; a node list, which parses every node's
+            // TOML, the first time and for a process found gone: `plant::bus` liveness.rs).
             if !ready && last_tick.elapsed() >= TICK_SILENCE {
                 bus.alive().map_err(bus_err)?;
                 // Before tick 0 the plant may simply not have started yet.
@@ -220,23 +216,16 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         out_pub
             .send_copy(out)
             .map_err(|e| ice_err(&name, "send", e))?;
-        // Only the channel is woken: it wakes the plant once it has every agent's output, which
-        // saves the plant N wake-ups per tick. Without a channel, the plant is woken directly;
-        // so is it by a car that sends on no link (a sink of the graph, chapter 5's F2 and F3):
-        // the channel does not wait for such a car and may have woken the plant already, and the
-        // plant, which waits for every car's output, would otherwise sleep to its wait slice.
+        // Only the channel is woken, and only when it needs to look (`Doorbells::arrived`): it
+        // wakes the plant once it has every agent's output, which saves the plant N wake-ups per
+        // tick. Without a channel, the plant is woken directly; so is it by a car that sends on
+        // no link (a sink of the graph, chapter 5's F2 and F3): the channel does not wait for
+        // such a car and may have woken the plant already, and the plant, which waits for every
+        // car's output, would otherwise sleep to its wait slice.
         if sink || agent.channel_gone() {
-            if plant_inbox.is_none() {
-                plant_inbox =
-                    Some(Ports::notifier(&ports.plant_inbox, "plant/inbox").map_err(bus_err)?);
-            }
-            if let Some(n) = &plant_inbox {
-                n.notify().map_err(|e| ice_err(&name, "notify", e))?;
-            }
-        } else {
-            channel_inbox
-                .notify()
-                .map_err(|e| ice_err(&name, "notify", e))?;
+            bells.ring(Bell::Plant);
+        } else if bells.arrived(k) {
+            bells.ring(Bell::Channel);
         }
         k += 1;
     }

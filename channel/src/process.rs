@@ -40,9 +40,9 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::subscriber::Subscriber;
 use plant::Scenario;
 use plant::bus::{
-    AgentOutput, Broadcast, Bus, BusError, CrashSchedule, Event, EventKind, Ipc, Level, LinkSample,
-    Ports, RECORDER_BUFFER, Role, VehicleId, agent_node, publisher, send_slice, vehicle_name,
-    wait_ready,
+    AgentOutput, Bell, Broadcast, Bus, BusError, CrashSchedule, Event, EventKind, Ipc, Level,
+    LinkSample, Ports, RECORDER_BUFFER, Role, VehicleId, agent_node, publisher, send_slice,
+    vehicle_name, wait_ready,
 };
 use plant::scenario::CrashProcess;
 
@@ -87,12 +87,13 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
     let bus = Bus::open(prefix, "channel", scenario.n_followers() + 1)?;
     let ports = bus.ports()?;
     let mut channel = Channel::new(scenario);
+    let bells = &ports.bells;
+    // Before any publisher: the plant starts tick 0 only once they exist.
+    bells.expect(0, channel.waits_for());
     let outputs = Ports::subscriber(&ports.agent_output, RECORDER_BUFFER, "agents/output")?;
     let links_pub = Ports::slice_publisher(&ports.links, channel.links.len(), "channel/links")?;
     let delivered_pub =
         Ports::slice_publisher(&ports.delivered, channel.links.len(), "channel/delivered")?;
-    let inbox = Ports::listener(&ports.channel_inbox, "channel/inbox")?;
-    let plant_inbox = Ports::notifier(&ports.plant_inbox, "plant/inbox")?;
     let events_pub = publisher(&ports.events, "events")?;
     let deadline = Duration::from_secs_f64(scenario.timing.deadline_ms / 1000.0);
     let period = scenario.timing.control_period_s;
@@ -128,11 +129,12 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             // IMPORTANT: events coalesce; the data is in the subscriber, drained above after
             // every wake-up, never in the event.
             let waited = Instant::now();
-            let woken = wait_ready(&inbox, wait, || outputs.has_samples().unwrap_or(true))?;
-            // IMPORTANT: `woken` is also false after a stale wake-up (a notification left pending
-            // while spinning), many times a second; only a whole silent slice may cost liveness
-            // questions, one per sender asked (a /proc read; a node list, which parses every
-            // node's TOML, the first time: `plant::bus` liveness.rs).
+            let woken = wait_ready(bells, Bell::Channel, wait, || {
+                outputs.has_samples().unwrap_or(true)
+            })?;
+            // IMPORTANT: `woken` is also false after a wake-up by a signal; only a whole silent
+            // slice may cost liveness questions, one per sender asked (a /proc read; a node list,
+            // which parses every node's TOML, the first time: `plant::bus` liveness.rs).
             if !woken && waited.elapsed() >= wait {
                 bus.alive()?;
                 if first_seen.is_some() {
@@ -170,12 +172,9 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
         }
         send_slice(&delivered_pub, k, t, &samples)?;
         send_slice(&links_pub, k, t, &samples)?;
-        plant_inbox.notify().map_err(|e| Error::Port {
-            what: "notify",
-            port: "fleet/plant/inbox",
-            tick: k,
-            message: format!("{e:?}"),
-        })?;
+        // Before the plant can start tick k + 1, so that its agents know whom the channel needs.
+        bells.expect(k + 1, channel.waits_for());
+        bells.ring(Bell::Plant);
         if k % ALIVE_EVERY == ALIVE_EVERY - 1 {
             bus.alive()?;
         }
@@ -292,6 +291,13 @@ impl Channel {
     /// Whether some agent has produced tick `k` (or a later one) yet.
     fn seen(&self, k: u64) -> bool {
         self.pending.range(k..).next().is_some()
+    }
+
+    /// How many senders a tick waits for: those not known to be silent or dead.
+    fn waits_for(&self) -> usize {
+        (0..self.senders.len())
+            .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
+            .count()
     }
 
     /// Whether every sender not known to be silent or dead has delivered tick `k`.

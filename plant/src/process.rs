@@ -45,8 +45,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::service::port_factory::PortFactory as _;
 
 use crate::bus::{
-    AgentOutput, Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Event, EventKind, Level, Ports,
-    Role, agent_node, publisher, send_slice, vehicle_name, wait_ready,
+    AgentOutput, Bell, Bus, BusError, CrashSchedule, DELIVERED_BUFFER, Event, EventKind, Level,
+    Ports, Role, agent_node, publisher, send_slice, vehicle_name, wait_ready,
 };
 use crate::scenario::CrashProcess;
 use crate::{Scenario, Sim};
@@ -137,8 +137,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let events_pub = publisher(&ports.events, "events")?;
     let outputs = Ports::subscriber(&ports.agent_output, 64, "agents/output")?;
     let links = Ports::subscriber(&ports.delivered, DELIVERED_BUFFER, "channel/delivered")?;
-    let tick = Ports::notifier(&ports.tick, "tick")?;
-    let inbox = Ports::listener(&ports.plant_inbox, "plant/inbox")?;
+    let bells = &ports.bells;
 
     // Start only when every process of the run is connected: a sample sent before a subscriber
     // exists is lost to it.
@@ -162,7 +161,6 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             let l = ports.delivered.dynamic_config();
             let log = ports.links.dynamic_config();
             m.number_of_subscribers() >= n_agents
-                && ports.tick.dynamic_config().number_of_listeners() >= n_agents
                 && o.number_of_publishers() >= n_agents
                 && o.number_of_subscribers() >= 3
                 && l.number_of_publishers() >= 1
@@ -171,8 +169,6 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 && log.number_of_subscribers() >= 1
                 && ports.truth.dynamic_config().number_of_subscribers() >= 1
                 && ports.events.dynamic_config().number_of_subscribers() >= 1
-                && ports.plant_inbox.dynamic_config().number_of_notifiers() >= 1
-                && ports.channel_inbox.dynamic_config().number_of_listeners() >= 1
         },
     )?;
     if let Some(d) = died {
@@ -279,11 +275,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
             }
         }
         send_slice(&meas_pub, k, t, &sim.measurements())?;
-        tick.notify().map_err(|e| BusError::Iceoryx {
-            what: "notify",
-            service: "tick".into(),
-            message: format!("{e:?}"),
-        })?;
+        bells.ring(Bell::Tick);
 
         got.iter_mut().for_each(|g| *g = false);
         let mut links_done = false;
@@ -365,12 +357,13 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 break;
             }
             let slice = (until - now).min(Duration::from_millis(100));
-            let ready = wait_ready(&inbox, slice, || {
+            let ready = wait_ready(bells, Bell::Plant, slice, || {
                 links.has_samples().unwrap_or(true) || outputs.has_samples().unwrap_or(true)
             })?;
-            // IMPORTANT: `ready` is also false after a stale wake-up (a notification left pending
-            // while spinning); only a whole silent slice may cost liveness questions (a /proc
-            // read; a node list, which parses every node's TOML, the first time: bus/liveness.rs).
+            // IMPORTANT: `ready` is also false after a wake-up for something this loop does not
+            // wait for (a sink's output already in, a signal); only a whole silent slice may cost
+            // liveness questions (a /proc read; a node list, which parses every node's TOML, the
+            // first time: bus/liveness.rs).
             if !ready && now.elapsed() >= slice {
                 bus.alive()?;
                 // A whole wait slice without links: is the channel still there?

@@ -40,6 +40,7 @@ mod agent_to_recorder;
 mod budget;
 mod channel_to_agent;
 mod crash;
+mod doorbell;
 mod events;
 mod liveness;
 mod names;
@@ -54,6 +55,7 @@ pub use agent_to_recorder::Assignment;
 pub use budget::{Footprint, footprint, shm_directory};
 pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
+pub use doorbell::{Bell, DOORBELLS, Doorbells};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{

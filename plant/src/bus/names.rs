@@ -33,9 +33,3 @@ pub(crate) const LINKS: &str = "fleet/channel/links";
 pub(crate) const DELIVERED: &str = "fleet/channel/delivered";
 pub(crate) const EVENTS: &str = "fleet/events";
 pub(crate) const ASSIGNMENT: &str = "fleet/formation/assignment";
-/// Event: the plant wakes the agents (a new tick).
-pub(crate) const TICK: &str = "fleet/plant/tick";
-/// Event: agents and channel wake the plant.
-pub(crate) const PLANT_INBOX: &str = "fleet/plant/inbox";
-/// Event: agents wake the channel.
-pub(crate) const CHANNEL_INBOX: &str = "fleet/channel/inbox";

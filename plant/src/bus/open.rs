@@ -17,17 +17,15 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
-use iceoryx2::service::port_factory::{event as ev, publish_subscribe as ps};
+use iceoryx2::service::port_factory::publish_subscribe as ps;
 
+use super::doorbell::Doorbells;
 use super::liveness::Liveness;
 use super::names;
 use super::{AgentOutput, Assignment, Event, LinkSample, Measured, TickHeader, TruthState};
@@ -119,14 +117,6 @@ fn ps_paused(e: &PublishSubscribeOpenOrCreateError) -> bool {
     )
 }
 
-fn event_paused(e: &EventOpenOrCreateError) -> bool {
-    matches!(
-        e,
-        EventOpenOrCreateError::EventOpenError(EventOpenError::DoesNotExist)
-            | EventOpenOrCreateError::SystemInFlux
-    )
-}
-
 /// One process's handle on the run's bus.
 pub struct Bus {
     /// The node of this process.
@@ -160,12 +150,9 @@ pub struct Ports {
     pub events: ps::PortFactory<Ipc, Event, ()>,
     /// Agents → recorder: formation re-assignments (eq. 3.50).
     pub assignment: ps::PortFactory<Ipc, Assignment, ()>,
-    /// Plant → agents: a new tick.
-    pub tick: ev::PortFactory<Ipc>,
-    /// Agents, channel → plant.
-    pub plant_inbox: ev::PortFactory<Ipc>,
-    /// Agents → channel.
-    pub channel_inbox: ev::PortFactory<Ipc>,
+    /// The lock-step's wake-ups: plant → agents, agents → channel, channel (and some agents) →
+    /// plant (`doorbell.rs`).
+    pub bells: Doorbells,
 }
 
 /// How many ticks the recorder may lag behind before back-pressure slows the fleet: its queue of
@@ -310,18 +297,6 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let event = |name: &str,
-                     notifiers: usize,
-                     listeners: usize|
-         -> Result<ev::PortFactory<Ipc>, BusError> {
-            opened(node, name, event_paused, |b| {
-                b.event()
-                    .max_notifiers(notifiers)
-                    .max_listeners(listeners)
-                    .max_nodes(nodes)
-                    .open_or_create()
-            })
-        };
         Ok(Ports {
             measurements,
             truth,
@@ -330,9 +305,7 @@ impl Bus {
             delivered,
             events,
             assignment,
-            tick: event(names::TICK, 2, n + 1)?,
-            plant_inbox: event(names::PLANT_INBOX, n + 2, 2)?,
-            channel_inbox: event(names::CHANNEL_INBOX, n + 1, 2)?,
+            bells: Doorbells::open(&self.prefix)?,
         })
     }
 
@@ -511,16 +484,6 @@ impl Ports {
             .buffer_size(buffer)
             .create()
             .map_err(ice("subscriber", what))
-    }
-
-    /// A notifier.
-    pub fn notifier(f: &ev::PortFactory<Ipc>, what: &str) -> Result<Notifier<Ipc>, BusError> {
-        f.notifier_builder().create().map_err(ice("notifier", what))
-    }
-
-    /// A listener.
-    pub fn listener(f: &ev::PortFactory<Ipc>, what: &str) -> Result<Listener<Ipc>, BusError> {
-        f.listener_builder().create().map_err(ice("listener", what))
     }
 }
 

@@ -25,9 +25,7 @@
 use std::cell::RefCell;
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::Listener;
-
-use super::{BusError, Ipc};
+use super::{Bell, BusError, Doorbells};
 
 /// The environment variable that overrides [`spin_budget`], in microseconds (0: never spin).
 pub const SPIN_ENV: &str = "FLEET_SPIN_US";
@@ -220,15 +218,14 @@ thread_local! {
 }
 
 /// Wait until `ready()` holds: spin for at most [`spin_budget`] if [`SpinPolicy`] says spinning
-/// pays, then block on `listener` for at most `timeout`. Returns whether `ready()` held.
+/// pays, then sleep on `bell` for at most `timeout`. Returns whether `ready()` held.
 ///
-/// IMPORTANT: a wait that succeeds while spinning does not consume the pending notification.
-/// iceoryx2 sends a notification's socket datagram only when the listener has consumed the
-/// previous one, so leaving it pending makes every later `notify()` free (no syscall on either
-/// side) for as long as the receiver keeps up; the one stale wake-up it costs when the receiver
-/// finally blocks is harmless, because data never travels in events.
+/// The bell's counter is read before the last look at the data, so a ring between that look and
+/// the sleep ends the sleep at once ([`Doorbells::wait`]): no wake-up is ever missed, and none is
+/// left pending to cost a stale one later.
 pub fn wait_ready(
-    listener: &Listener<Ipc>,
+    bells: &Doorbells,
+    bell: Bell,
     timeout: Duration,
     mut ready: impl FnMut() -> bool,
 ) -> Result<bool, BusError> {
@@ -261,26 +258,15 @@ pub fn wait_ready(
             return Ok(true);
         }
     }
+    let heard = bells.heard(bell);
     if ready() {
         return Ok(true);
     }
-    match listener.timed_wait(|_| {}, timeout) {
-        Ok(_) => {}
-        // IMPORTANT: on Linux a wait blocked on a socket with a timeout returns EINTR when its
-        // process is stopped and continued (SIGSTOP/SIGCONT, signal(7)), though no handler ran;
-        // that is a paused process resuming, not a termination.
-        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-            if super::open::termination_requested() {
-                return Err(BusError::Terminated);
-            }
-        }
-        Err(e) => {
-            return Err(BusError::Iceoryx {
-                what: "wait",
-                service: "listener".into(),
-                message: format!("{e:?}"),
-            });
-        }
+    // IMPORTANT: a sleep ends early when the process is stopped and continued
+    // (SIGSTOP/SIGCONT, signal(7)), though no handler ran; that is a paused process resuming,
+    // not a termination.
+    if !bells.wait(bell, heard, timeout) && super::open::termination_requested() {
+        return Err(BusError::Terminated);
     }
     Ok(ready())
 }
@@ -402,13 +388,11 @@ mod tests {
     fn a_waiter_returns_when_data_is_there_and_times_out_when_not() {
         let p = format!("fleettest{}wait_", std::process::id());
         {
-            let bus = crate::bus::Bus::open(&p, "w", 1).unwrap();
-            let ports = bus.ports().unwrap();
-            let listener = crate::bus::Ports::listener(&ports.tick, "tick").unwrap();
+            let bells = Doorbells::open(&p).unwrap();
             let t0 = Instant::now();
-            assert!(!wait_ready(&listener, Duration::from_millis(20), || false).unwrap());
+            assert!(!wait_ready(&bells, Bell::Tick, Duration::from_millis(20), || false).unwrap());
             assert!(t0.elapsed() >= Duration::from_millis(20));
-            assert!(wait_ready(&listener, Duration::from_secs(5), || true).unwrap());
+            assert!(wait_ready(&bells, Bell::Tick, Duration::from_secs(5), || true).unwrap());
         }
         crate::bus::remove_leftovers(&p);
     }
