@@ -6,9 +6,8 @@ use plant::bus::BusError;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// Opening the run's bus or one of its ports failed, sending a slice failed, waiting on the
-    /// inbox failed, SIGINT / SIGTERM arrived ([`BusError::Terminated`]), or the plant died
-    /// ([`BusError::Died`]).
+    /// Opening the run's bus or one of its ports failed, sending a slice failed, SIGINT /
+    /// SIGTERM arrived ([`BusError::Terminated`]), or the plant died ([`BusError::Died`]).
     #[error(transparent)]
     Bus(#[from] BusError),
     /// An iceoryx2 operation on an open port failed.

@@ -5,8 +5,8 @@
 //! `fleet/agents/output`, turns it into one [`LinkSample`](plant::bus::LinkSample) per directed
 //! link of [`Scenario::links`](plant::Scenario::links) — what was sent, what the receiver gets,
 //! the δ that separates them and the δ* the receiver knows — and publishes them as one slice on
-//! `fleet/channel/links` (read by the agents at tick k + 1 and by the recorder). It wakes the plant
-//! on `fleet/plant/inbox` when the slice is out, waits on `fleet/channel/inbox`, and logs fading
+//! `fleet/channel/links` (read by the agents at tick k + 1 and by the recorder). It rings the
+//! plant's doorbell when the slice is out, sleeps on its own between outputs, and logs fading
 //! onsets and silent senders on `fleet/events`.
 //!
 //! The impairment ([`fading`]) is eq. 4.11's multiplicative fading: on a scheduled follower link

@@ -5,8 +5,10 @@
 //! them as one slice on `fleet/channel/links` and wakes the plant. The agents read that slice at
 //! tick k + 1, the recorder logs it.
 //!
-//! Services: subscribes to `fleet/agents/output`, waits on `fleet/channel/inbox`, publishes
-//! `fleet/channel/links` and `fleet/events`, notifies `fleet/plant/inbox`.
+//! Services: subscribes to `fleet/agents/output`, publishes `fleet/channel/links`,
+//! `fleet/channel/delivered` and `fleet/events`. Sleeps on the channel's doorbell, rings the
+//! plant's, and tells the agents how many outputs each tick waits for, so that only the first and
+//! the completing one ring (`plant::bus::Doorbells`).
 //!
 //! # Deadline and silent senders
 //!
@@ -49,7 +51,7 @@ use plant::scenario::CrashProcess;
 use crate::error::Error;
 use crate::fading::{Schedule, fade};
 
-/// Longest single wait on the inbox: how often the loop checks for SIGINT/SIGTERM.
+/// Longest single wait on the doorbell: how often the loop checks for SIGINT/SIGTERM.
 pub const WAIT_SLICE: Duration = Duration::from_millis(100);
 
 /// How often (ticks) a sender that fell silent alive is looked up again in the bus's liveness.

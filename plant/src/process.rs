@@ -5,10 +5,11 @@
 //! controller is late gets motors off for that tick, and the event is logged); publish the truth
 //! of tick k for the recorder; integrate [t_k, t_{k+1}).
 //!
-//! Services: publishes `measurements`, `truth`, `events`, notifies `tick`; subscribes to
-//! `agents/output` and `channel/links`, waits on `plant/inbox`, which the channel notifies (the
-//! agents only once the channel has died): the channel publishes a tick's links once it holds
-//! every agent's output of that tick, so one wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
+//! Services: publishes `measurements`, `truth`, `events` and rings the agents' doorbell;
+//! subscribes to `agents/output` and `channel/links`, sleeps on its own doorbell, which the
+//! channel rings (the agents only once the channel has died, and the cars that send on no link):
+//! the channel publishes a tick's links once it holds every agent's output of that tick, so one
+//! wake-up tells the plant that everything has arrived. The plant's own deadline is twice the
 //! channel's, so that a late agent is reported by the channel first and the tick still closes.
 //!
 //! # When a process is late

@@ -22,15 +22,15 @@
 //! the plant after the channel's wake-up, and before that wake-up was added the plant slept to
 //! its wait slice on every such tick (ch5 at 190 ticks/s instead of ~5 k on a loaded machine).
 //!
-//! The plant, the channel and each agent wait on one inbox event (`plant/inbox`,
-//! `channel/inbox`, `tick`) through [`wait_ready`]: a spin that yields the CPU at every turn
-//! ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the launcher sets 0 for
-//! `--realtime`), then a block on the listener. The spin happens only while it pays
-//! ([`SpinPolicy`]): on a machine that something else keeps busy, a yielding spinner loses its
-//! CPU for whole scheduler slices, so there every wait blocks, and the launcher asks the kernel
-//! for short slices ([`ask_for_short_slices`]) so that a blocked process, once woken, gets a
-//! CPU at once. Data never travels in events, and every wake-up drains every subscriber,
-//! because events coalesce. The recorder takes no part in the lock-step and has no inbox: it
+//! The plant, the channel and each agent sleep on a doorbell of their own ([`Doorbells`]:
+//! futexes in one shared page of the run, `doorbell.rs`) through [`wait_ready`]: a spin that
+//! yields the CPU at every turn ([`spin_budget`], 200 µs unless [`SPIN_ENV`] says otherwise; the
+//! launcher sets 0 for `--realtime`), then a sleep on the bell. The spin happens only while it
+//! pays ([`SpinPolicy`]): on a machine that something else keeps busy, a yielding spinner loses
+//! its CPU for whole scheduler slices, so there every wait blocks, and the launcher asks the
+//! kernel for short slices ([`ask_for_short_slices`]) so that a blocked process, once woken, gets
+//! a CPU at once. Data never travels in a doorbell, and every wake-up drains every subscriber.
+//! The recorder takes no part in the lock-step and has no bell: it
 //! drains its subscribers and sleeps between drains that bring nothing.
 
 use iceoryx2::prelude::ZeroCopySend;
