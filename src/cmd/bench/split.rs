@@ -18,8 +18,8 @@
 //! - the plant reads every command and the channel's tick k, writes its truth to the recorder,
 //!   and integrates.
 //!
-//! The recorder reads a tick's truth, every output and the links, in that order, and writes them
-//! through `recorder::LogWriter` as the fleet's recorder does. Socket buffers are its
+//! The recorder reads a tick's links, every output and the truth, in the order they are sent,
+//! and writes them through `recorder::LogWriter` as the fleet's recorder does. Socket buffers are its
 //! back-pressure. Left out, as in the one-hub twin: events and re-assignments.
 
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -211,7 +211,7 @@ pub fn channel(a: ChannelArgs) -> Result<i32> {
     Ok(0)
 }
 
-/// The recorder process: a tick's truth, every output and the links, written to the log.
+/// The recorder process: a tick's links, every output and the truth, written to the log.
 pub fn recorder(a: RecorderArgs) -> Result<i32> {
     let s = read_scenario(&a.scenario)?;
     let ids = s.vehicle_ids();
@@ -236,18 +236,23 @@ pub fn recorder(a: RecorderArgs) -> Result<i32> {
     let mut links = Vec::new();
     for k in 0..s.ticks() {
         let t = k as f64 * s.timing.control_period_s;
-        let [n] = get::<1>(&mut plant)?;
-        truth.clear();
-        for _ in 0..n as usize {
-            truth.push(truth_from(&get::<TRUTH>(&mut plant)?));
-        }
-        for (id, (r, _)) in agents.iter_mut().enumerate() {
-            outputs[id] = answer_from(&get::<ANSWER>(r)?, k, t, id as VehicleId);
-        }
+        // IMPORTANT: in the order they are sent. The plant sends the truth of tick k once the
+        // channel has sent the tick's links, and at 64 cars one tick of links (190 of them,
+        // ~95 kB) is more than a socket holds: a recorder that read the truth first waited for
+        // a plant that waited for a channel that waited for the recorder (`fleet bench
+        // --followers 64 --duration 10` hung so).
         let [n] = get::<1>(&mut channel)?;
         links.clear();
         for _ in 0..n as usize {
             links.push(link_from(&get::<LINK>(&mut channel)?));
+        }
+        for (id, (r, _)) in agents.iter_mut().enumerate() {
+            outputs[id] = answer_from(&get::<ANSWER>(r)?, k, t, id as VehicleId);
+        }
+        let [n] = get::<1>(&mut plant)?;
+        truth.clear();
+        for _ in 0..n as usize {
+            truth.push(truth_from(&get::<TRUTH>(&mut plant)?));
         }
         w.write_tick(&recorder::TickData {
             tick: k,
