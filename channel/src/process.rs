@@ -131,8 +131,11 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
             // IMPORTANT: events coalesce; the data is in the subscriber, drained above after
             // every wake-up, never in the event.
             let waited = Instant::now();
+            // The spin looks at the tick's count, not at each output: at 16 cars and more a
+            // tick outlasts the spin, which then ends (and the policy soon stops spinning: the
+            // completing agent rings), instead of waking for output after output.
             let woken = wait_ready(bells, Bell::Channel, wait, || {
-                outputs.has_samples().unwrap_or(true)
+                outputs.has_samples().unwrap_or(true) && bells.all_in(k)
             })?;
             // IMPORTANT: `woken` is also false after a wake-up by a signal; only a whole silent
             // slice may cost liveness questions, one per sender asked (a /proc read; a node list,

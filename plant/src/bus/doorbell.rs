@@ -197,6 +197,15 @@ impl Doorbells {
         let (t, n) = unpack(p.expect.load(SeqCst));
         count == 1 || t != k || count >= n
     }
+
+    /// Whether the outputs of tick `k` that the channel said it waits for are all out: what the
+    /// channel spins on, so that a spin ends with the tick, not with each output.
+    pub fn all_in(&self, k: u64) -> bool {
+        let p = self.page();
+        let (t, c) = unpack(p.outputs.load(SeqCst));
+        let (e, n) = unpack(p.expect.load(SeqCst));
+        t == k && e == k && c >= n
+    }
 }
 
 #[cfg(test)]
@@ -218,8 +227,14 @@ mod tests {
     fn only_the_first_and_the_completing_output_ring_the_channel() {
         let (prefix, d) = page("gate");
         d.expect(0, 4);
-        let rings: Vec<bool> = (0..5).map(|_| d.arrived(0)).collect();
+        let rings: Vec<bool> = (0..3).map(|_| d.arrived(0)).collect();
+        assert!(!d.all_in(0));
+        let rings: Vec<bool> = rings
+            .into_iter()
+            .chain((0..2).map(|_| d.arrived(0)))
+            .collect();
         assert_eq!(rings, [true, false, false, true, true]);
+        assert!(d.all_in(0) && !d.all_in(1));
         d.expect(1, 3);
         let rings: Vec<bool> = (0..3).map(|_| d.arrived(1)).collect();
         assert_eq!(rings, [true, false, true]);

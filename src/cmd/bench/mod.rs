@@ -74,7 +74,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub busy: usize,
     /// Keep every log the bench writes in DIR/N-followers/ (the fleet's short and long runs, the
-    /// in-process run, the two socket twins'), to check that every side did the same work.
+    /// in-process run, the two socket twins'), to check that every side did the same work, and
+    /// the scenario of the shorter run beside them (bench-N.toml, for `fleet run`).
     #[arg(long, value_name = "DIR")]
     pub logs: Option<PathBuf>,
 }
@@ -150,6 +151,15 @@ pub fn busy_loops(n: usize) -> Result<i32> {
 /// A bench scenario: `n` followers in two columns behind a virtual leader on a straight line,
 /// each hearing the leader and its neighbours in the column order (a chain graph), QCar noise.
 pub fn scenario(n: usize, duration: f64, record_every: u64) -> Result<Scenario> {
+    let path = PathBuf::from(format!("bench-{n}.toml"));
+    let s = Scenario::parse(&scenario_toml(n, duration, record_every), &path)?;
+    s.validate(&path)?;
+    Ok(s)
+}
+
+/// The TOML of [`scenario`], which `--logs` keeps beside the logs so that `fleet run` can run it
+/// by hand.
+pub fn scenario_toml(n: usize, duration: f64, record_every: u64) -> String {
     let mut t = format!(
         "name = \"bench-{n}\"\nduration_s = {duration}\nseed = 1\n\
          [noise]\nposition_m = 0.002\nangle_rad = 0.002\nspeed_mps = 0.005\nsteer_rate_radps = 0.02\n\
@@ -179,10 +189,7 @@ pub fn scenario(n: usize, duration: f64, record_every: u64) -> Result<Scenario> 
         a.join(", "),
         vec!["1"; n].join(", ")
     );
-    let path = PathBuf::from(format!("bench-{n}.toml"));
-    let s = Scenario::parse(&t, &path)?;
-    s.validate(&path)?;
-    Ok(s)
+    t
 }
 
 struct Row {
@@ -346,7 +353,11 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
             None
         };
         if let Some(keep) = &a.logs {
-            keep_logs(dir, &keep.join(format!("{n}-followers")))?;
+            let keep = keep.join(format!("{n}-followers"));
+            keep_logs(dir, &keep)?;
+            let toml = keep.join(format!("bench-{n}.toml"));
+            std::fs::write(&toml, scenario_toml(*n, a.duration, a.record_every))
+                .with_context(|| format!("--logs: writing {}", toml.display()))?;
         }
         let row = Row {
             n: *n,
