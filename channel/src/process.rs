@@ -128,8 +128,8 @@ pub fn run(prefix: &str, scenario: &Scenario) -> Result<Outcome, Error> {
                     (deadline - elapsed).min(WAIT_SLICE)
                 }
             };
-            // IMPORTANT: events coalesce; the data is in the subscriber, drained above after
-            // every wake-up, never in the event.
+            // IMPORTANT: a ring only says "look": the data is in the subscriber, drained above
+            // after every wake-up, and most outputs ring nobody (`Doorbells::arrived`).
             let waited = Instant::now();
             // The spin looks at the tick's count, not at each output: at 16 cars and more a
             // tick outlasts the spin, which then ends (and the policy soon stops spinning: the
