@@ -13,7 +13,7 @@ pub enum Error {
     /// An iceoryx2 operation on an open port failed.
     #[error("channel: {what} on `{port}` at tick {tick}: {message}")]
     Port {
-        /// What was tried: receive, notify, send.
+        /// What was tried: receive, send.
         what: &'static str,
         /// The port, named after its service.
         port: &'static str,

@@ -298,10 +298,17 @@ impl Channel {
         self.pending.range(k..).next().is_some()
     }
 
-    /// How many senders a tick waits for: those not known to be silent or dead.
+    /// Whether a tick waits for vehicle `id`: it sends on a link and is not known to be silent
+    /// or dead. The one definition, for [`Self::complete`] and for the count the agents ring by
+    /// ([`Self::waits_for`]): the two must agree, or the completing output would ring nobody.
+    fn waited_for(&self, id: usize) -> bool {
+        self.senders[id] && !self.silent[id] && !self.dead[id]
+    }
+
+    /// How many senders a tick waits for.
     fn waits_for(&self) -> usize {
         (0..self.senders.len())
-            .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
+            .filter(|&id| self.waited_for(id))
             .count()
     }
 
@@ -319,7 +326,7 @@ impl Channel {
     fn missing_iter(&self, k: u64) -> impl Iterator<Item = VehicleId> + '_ {
         let heard = self.pending.get(&k);
         (0..self.senders.len())
-            .filter(|&id| self.senders[id] && !self.silent[id] && !self.dead[id])
+            .filter(|&id| self.waited_for(id))
             .filter(move |&id| heard.is_none_or(|h| h[id].is_none()))
             .map(|id| id as VehicleId)
     }
@@ -618,8 +625,11 @@ mod tests {
             "{}",
             events[0].message()
         );
-        // Never waited for again, never warned about again.
+        // Never waited for again, never warned about again, and not in the count the agents
+        // ring by: the tick is complete on the output that makes the count.
+        assert_eq!(c.waits_for(), 2);
         c.put(&output(0, 1), 1);
+        assert!(!c.complete(1));
         c.put(&output(1, 1), 1);
         assert!(c.complete(1));
         let (_, events) = c.publish(1, 0.001, Duration::from_secs(2));

@@ -40,7 +40,7 @@ use linux_futex::{Futex, Shared, TimedWaitError};
 use super::BusError;
 
 /// The file name of a run's page, after its prefix.
-pub const DOORBELLS: &str = "doorbells";
+const DOORBELLS: &str = "doorbells";
 
 /// Bits of a packed (tick, count) word that hold the count: teams stay far below 2^20 cars.
 const COUNT_BITS: u32 = 20;

@@ -55,7 +55,7 @@ pub use agent_to_recorder::Assignment;
 pub use budget::{Footprint, footprint, shm_directory};
 pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
-pub use doorbell::{Bell, DOORBELLS, Doorbells};
+pub use doorbell::{Bell, Doorbells};
 pub use events::{Event, EventKind, Level, Role};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{

@@ -2,7 +2,7 @@
 //! scheduler for slices short enough that a blocked process is woken at once.
 //!
 //! The plant, the channel and every agent wait through [`wait_ready`]: a spin that yields the
-//! CPU at every turn, then a block on the process's listener. Three findings shape it, all on
+//! CPU at every turn, then a sleep on the process's doorbell. Three findings shape it, all on
 //! this project's machine (2 vCPU, Linux 6.18, EEVDF, HZ = 250; BENCHMARKS.md, "A busy machine"):
 //!
 //! - *On an idle machine, spinning pays.* A blocked process takes tens of microseconds to wake
@@ -42,7 +42,7 @@ fn env_us(name: &str, default: u64) -> u64 {
 }
 
 /// How long a process spins at most (yielding the CPU at each turn) for the next sample before
-/// it blocks on its listener: 200 µs unless [`SPIN_ENV`] says otherwise. Whether it spins at all
+/// it sleeps on its doorbell: 200 µs unless [`SPIN_ENV`] says otherwise. Whether it spins at all
 /// is [`SpinPolicy`]'s call.
 ///
 /// The spin must outlast a whole tick of the lock-step, since an agent waits from its answer to
