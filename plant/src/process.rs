@@ -170,6 +170,7 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
                 && log.number_of_subscribers() >= 1
                 && ports.truth.dynamic_config().number_of_subscribers() >= 1
                 && ports.events.dynamic_config().number_of_subscribers() >= 1
+                && bells.recorder_listening()
         },
     )?;
     if let Some(d) = died {

@@ -40,6 +40,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::{ConnectionFailure, UpdateConnections};
 use iceoryx2::prelude::PortFactory;
 use plant::bus::{
     ASSIGNMENT_BUFFER, AgentOutput, Assignment, Bus, BusError, CrashSchedule, Event, EventKind,
@@ -115,6 +116,39 @@ impl Subs {
             )?,
             agents_per_tick,
         })
+    }
+}
+
+impl Subs {
+    /// Connect to every publisher the recorder records, once they all exist: whether it did.
+    /// Called before tick 0 until it does; the plant starts only once it has
+    /// ([`plant::bus::Doorbells::recorder_listening`] says why a subscriber that exists is not
+    /// enough). Every agent sends outputs and assignments, and every process of the run events.
+    fn listen(&self, ports: &Ports) -> Result<bool, BusError> {
+        let n = self.agents_per_tick;
+        let all = ports.truth.dynamic_config().number_of_publishers() >= 1
+            && ports.agent_output.dynamic_config().number_of_publishers() >= n
+            && ports.assignment.dynamic_config().number_of_publishers() >= n
+            && ports.events.dynamic_config().number_of_publishers() >= n + 2
+            && (self.links.is_none() || ports.links.dynamic_config().number_of_publishers() >= 1);
+        if !all {
+            return Ok(false);
+        }
+        let connect = |service: &str, r: Result<(), ConnectionFailure>| {
+            r.map_err(|e| BusError::Iceoryx {
+                what: "connect",
+                service: service.into(),
+                message: format!("{e:?}"),
+            })
+        };
+        connect("truth", self.truth.update_connections())?;
+        connect("agent output", self.agents.update_connections())?;
+        if let Some(l) = &self.links {
+            connect("links", l.update_connections())?;
+        }
+        connect("events", self.events.update_connections())?;
+        connect("formation/assignment", self.assignment.update_connections())?;
+        Ok(true)
     }
 }
 
@@ -367,7 +401,12 @@ fn record(
     let mut last_data = Instant::now();
     let plant_gone = || ports.truth.dynamic_config().number_of_publishers() == 0;
     let mut asked = Instant::now();
+    let mut listening = false;
     loop {
+        if !listening && subs.listen(ports)? {
+            listening = true;
+            ports.bells.set_recorder_listening();
+        }
         crash.check(c.next_tick());
         // IMPORTANT: read only as much as is written. Samples left in iceoryx2's queues hold the
         // fleet back (back-pressure); samples taken into memory would not, and a recorder slower

@@ -65,6 +65,9 @@ struct Page {
     outputs: AtomicU64,
     /// (tick, outputs the channel waits for at that tick), written by the channel.
     expect: AtomicU64,
+    /// Non-zero once the recorder is connected to every publisher it records
+    /// ([`Doorbells::recorder_listening`]).
+    recorder: AtomicU64,
 }
 
 /// Which bell.
@@ -196,6 +199,25 @@ impl Doorbells {
         };
         let (t, n) = unpack(p.expect.load(SeqCst));
         count == 1 || t != k || count >= n
+    }
+
+    /// The recorder: it is connected to every publisher of the run.
+    pub fn set_recorder_listening(&self) {
+        self.page().recorder.store(1, SeqCst);
+        self.ring(Bell::Plant);
+    }
+
+    /// Whether the recorder is connected to every publisher of the run: the plant's last
+    /// condition before tick 0.
+    ///
+    /// IMPORTANT: a subscriber that exists is not yet listening. iceoryx2 connects its side of a
+    /// publisher's queue on the subscriber's first receive, and a blocking send into a full
+    /// queue whose receiving side is not connected yet drops the sample instead of waiting. A
+    /// recorder stopped (SIGSTOP) between creating its subscribers and its first receive
+    /// therefore lost everything past its first queue while the fleet ran on
+    /// (`fleet stress --targets recorder --signals stop --delay-max 0.05`, docs/robustness.md).
+    pub fn recorder_listening(&self) -> bool {
+        self.page().recorder.load(SeqCst) != 0
     }
 
     /// Whether the outputs of tick `k` that the channel said it waits for are all out: what the

@@ -21,7 +21,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::{
-    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 use iceoryx2::service::port_factory::publish_subscribe as ps;
 
@@ -81,8 +81,22 @@ fn ice<E: std::fmt::Debug>(what: &'static str, service: &str) -> impl FnOnce(E) 
 /// How often an `open_or_create` that failed as a pause inside it makes it fail is tried again.
 const PAUSED_RETRIES: usize = 3;
 
-/// `attempt` (a service's `open_or_create`), tried again when it failed as if the service did
-/// not exist.
+/// How long a service that another process is still creating is waited for.
+const STALLED_CREATION: Duration = Duration::from_secs(60);
+
+/// Why an `open_or_create` failed, as far as trying again goes.
+enum Failed {
+    /// As if the service did not exist: a pause inside this process's own call.
+    Paused,
+    /// Another process is creating it and has not finished (it may be stopped), or a signal
+    /// that was no termination request (a SIGCONT) cut the wait short.
+    Stalled,
+    /// For good.
+    Other,
+}
+
+/// `attempt` (a service's `open_or_create`), tried again while its failure says a process was
+/// paused.
 ///
 /// IMPORTANT: iceoryx2's `open_or_create` gives up once its creation timeout, counted in wall
 /// time from its start, has passed, and reports the first error it saw. A process stopped inside
@@ -90,31 +104,46 @@ const PAUSED_RETRIES: usize = 3;
 /// meanwhile, its create then found it there — fails with `DoesNotExist` for a service that
 /// exists. Found by `fleet stress ch3-formation --targets recorder --signals stop --pause-min 10
 /// --pause-max 10 --seed 8` (run 43: the recorder stopped 30 ms into its start for 10 s, and the
-/// run failed). Tried again, the service opens.
+/// run failed). Tried again, the service opens. The other way round, a process stopped while
+/// *it* creates a service makes everyone else's open fail with `HangsInCreation` after a
+/// second, and its own open is cut short by the SIGCONT that resumes it (`Interrupt`):
+/// `--delay-max 0.05 --seed 3`, 2 runs of 12. Those are waited out for [`STALLED_CREATION`],
+/// unless a termination was asked for.
 fn opened<T, E: std::fmt::Debug>(
     node: &Node<Ipc>,
     name: &str,
-    paused: fn(&E) -> bool,
+    failed: fn(&E) -> Failed,
     open: impl Fn(iceoryx2::service::builder::Builder<Ipc>) -> Result<T, E>,
 ) -> Result<T, BusError> {
     let service = ServiceName::new(name).map_err(ice("service name", name))?;
     let mut tries = 0;
+    let since = Instant::now();
     loop {
         match open(node.service_builder(&service)) {
             Ok(t) => return Ok(t),
-            Err(e) if paused(&e) && tries < PAUSED_RETRIES => tries += 1,
-            Err(e) => return Err(ice("open", name)(e)),
+            Err(e) => match failed(&e) {
+                Failed::Paused if tries < PAUSED_RETRIES => tries += 1,
+                Failed::Stalled
+                    if since.elapsed() < STALLED_CREATION && !termination_requested() =>
+                {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                _ => return Err(ice("open", name)(e)),
+            },
         }
     }
 }
 
-fn ps_paused(e: &PublishSubscribeOpenOrCreateError) -> bool {
-    matches!(
-        e,
-        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-            PublishSubscribeOpenError::DoesNotExist
-        ) | PublishSubscribeOpenOrCreateError::SystemInFlux
-    )
+fn ps_failed(e: &PublishSubscribeOpenOrCreateError) -> Failed {
+    use PublishSubscribeCreateError as C;
+    use PublishSubscribeOpenError as O;
+    use PublishSubscribeOpenOrCreateError as E;
+    match e {
+        E::PublishSubscribeOpenError(O::DoesNotExist) | E::SystemInFlux => Failed::Paused,
+        E::PublishSubscribeOpenError(O::HangsInCreation | O::Interrupt)
+        | E::PublishSubscribeCreateError(C::HangsInCreation | C::Interrupt) => Failed::Stalled,
+        _ => Failed::Other,
+    }
 }
 
 /// One process's handle on the run's bus.
@@ -212,7 +241,7 @@ impl Bus {
         let n = self.n_agents;
         let nodes = self.nodes();
         let node = &self.node;
-        let measurements = opened(node, names::MEASUREMENTS, ps_paused, |b| {
+        let measurements = opened(node, names::MEASUREMENTS, ps_failed, |b| {
             b.publish_subscribe::<[Measured]>()
                 .user_header::<TickHeader>()
                 // A late or dead agent must never stall the plant: it skips to the newest tick.
@@ -224,7 +253,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let truth = opened(node, names::TRUTH, ps_paused, |b| {
+        let truth = opened(node, names::TRUTH, ps_failed, |b| {
             b.publish_subscribe::<[TruthState]>()
                 .user_header::<TickHeader>()
                 // IMPORTANT: the recorder must not lose data, and iceoryx2's default overflow drops
@@ -237,7 +266,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let agent_output = opened(node, names::AGENT_OUTPUT, ps_paused, |b| {
+        let agent_output = opened(node, names::AGENT_OUTPUT, ps_failed, |b| {
             b.publish_subscribe::<AgentOutput>()
                 .enable_safe_overflow(false)
                 // IMPORTANT: twice the truth's queue. A stalled recorder must block the plant (on its
@@ -251,7 +280,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let links = opened(node, names::LINKS, ps_paused, |b| {
+        let links = opened(node, names::LINKS, ps_failed, |b| {
             b.publish_subscribe::<[LinkSample]>()
                 .user_header::<TickHeader>()
                 // A dead agent must not stall the channel; the recorder counts any gap it sees. Its
@@ -265,7 +294,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let delivered = opened(node, names::DELIVERED, ps_paused, |b| {
+        let delivered = opened(node, names::DELIVERED, ps_failed, |b| {
             b.publish_subscribe::<[LinkSample]>()
                 .user_header::<TickHeader>()
                 // As the measurements: a late or dead agent skips to the newest tick.
@@ -277,7 +306,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let events = opened(node, names::EVENTS, ps_paused, |b| {
+        let events = opened(node, names::EVENTS, ps_failed, |b| {
             b.publish_subscribe::<Event>()
                 .enable_safe_overflow(false)
                 .subscriber_max_buffer_size(RECORDER_BUFFER)
@@ -287,7 +316,7 @@ impl Bus {
                 .max_nodes(nodes)
                 .open_or_create()
         })?;
-        let assignment = opened(node, names::ASSIGNMENT, ps_paused, |b| {
+        let assignment = opened(node, names::ASSIGNMENT, ps_failed, |b| {
             b.publish_subscribe::<Assignment>()
                 .enable_safe_overflow(false)
                 .subscriber_max_buffer_size(ASSIGNMENT_BUFFER)
