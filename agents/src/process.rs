@@ -173,7 +173,7 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
                 let tick = sample.user_header().tick;
                 newest_links = Some(newest_links.map_or(tick, |n: u64| n.max(tick)));
                 if tick >= k {
-                    held.push((tick, sample.payload().to_vec()));
+                    held.push((tick, agent.mine(sample.payload())));
                 } else {
                     agent.hear(tick, sample.payload());
                 }

@@ -56,6 +56,10 @@ pub struct Agent {
     team: u32,
     period: f64,
     incoming: Vec<Link>,
+    /// Where this car's links sit in the channel's slice, which holds one sample per link of
+    /// [`Scenario::links`] in that order: `links`, the slice's length.
+    slots: Vec<usize>,
+    links: usize,
     heard: BTreeMap<VehicleId, (u64, LinkSample)>,
     /// Senders whose link to this car carried `valid = 0`: since which tick, and when the bus's
     /// liveness was last asked about them.
@@ -92,6 +96,8 @@ impl Agent {
                 offset: s.follower(from).map(|f| f.offset).unwrap_or([0.0; 2]),
             })
             .collect();
+        let all = s.links();
+        let slots = (0..all.len()).filter(|&i| all[i].1 == me).collect();
         Ok(Self {
             me,
             law,
@@ -102,6 +108,8 @@ impl Agent {
             team: s.n_followers() as u32,
             period: s.timing.control_period_s,
             incoming,
+            slots,
+            links: all.len(),
             heard: BTreeMap::new(),
             silent_since: BTreeMap::new(),
             dead: BTreeSet::new(),
@@ -118,15 +126,52 @@ impl Agent {
     }
 
     /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car and
-    /// notes when a sender's link fell silent.
+    /// notes when a sender's link fell silent. `links` is the channel's whole slice, or any part
+    /// of it ([`Agent::mine`]).
     pub fn hear(&mut self, tick: u64, links: &[LinkSample]) {
-        for l in links.iter().filter(|l| l.to == self.me) {
-            if l.valid != 0 {
-                self.heard.insert(l.from, (tick, *l));
-                self.silent_since.remove(&l.from);
-            } else {
-                self.silent_since.entry(l.from).or_insert((tick, None));
+        for i in 0..self.slots.len() {
+            let l = self.mine_at(links, i);
+            match l {
+                Some(l) => self.take(tick, l),
+                None => {
+                    // Not the channel's slice as the scenario orders it: look at every sample.
+                    let me = self.me;
+                    for l in links.iter().filter(|l| l.to == me) {
+                        self.take(tick, *l);
+                    }
+                    return;
+                }
             }
+        }
+    }
+
+    /// This car's samples of the channel's slice `links`, to keep for a later tick.
+    pub fn mine(&self, links: &[LinkSample]) -> Vec<LinkSample> {
+        links.iter().filter(|l| l.to == self.me).copied().collect()
+    }
+
+    /// The `i`-th of this car's links in the channel's whole slice `links`; `None` when `links`
+    /// is not that slice.
+    ///
+    /// Why not filter the slice: it holds every link of the team, and each car scanning all of
+    /// them made the agents' work per tick grow with the square of the team (190 samples of
+    /// 256 bytes at 64 cars, read by each of 65 agents: 3.2 MB a tick).
+    fn mine_at(&self, links: &[LinkSample], i: usize) -> Option<LinkSample> {
+        if links.len() != self.links {
+            return None;
+        }
+        links
+            .get(self.slots[i])
+            .filter(|l| l.to == self.me)
+            .copied()
+    }
+
+    fn take(&mut self, tick: u64, l: LinkSample) {
+        if l.valid != 0 {
+            self.heard.insert(l.from, (tick, l));
+            self.silent_since.remove(&l.from);
+        } else {
+            self.silent_since.entry(l.from).or_insert((tick, None));
         }
     }
 

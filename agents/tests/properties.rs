@@ -450,3 +450,77 @@ fn reads_the_bundled_scenarios() {
     assert!(dir.join("ch3-formation.toml").exists());
     assert!(bundled().len() >= 8);
 }
+
+/// A car reads its links out of the channel's whole slice by their places in it (the slice
+/// follows `Scenario::links`); given the same samples in another order, or only its own, it
+/// must see exactly the same thing. Every bundled scenario, every car, 40 ticks of random
+/// broadcasts with silent links among them.
+#[test]
+fn a_car_hears_the_same_from_the_whole_slice_as_from_its_own_links() {
+    for (file, s) in bundled() {
+        let all = s.links();
+        let n = s.n_followers();
+        let mut rng = Rng::new(0x5eed ^ all.len() as u64);
+        let cars: Vec<VehicleId> = std::iter::once(LEADER)
+            .chain(s.followers.iter().map(|f| f.id))
+            .collect();
+        for &me in &cars {
+            let mut whole = Agent::new(s, me).unwrap();
+            let mut shuffled = Agent::new(s, me).unwrap();
+            let mut own = Agent::new(s, me).unwrap();
+            let mut sent = vec![Broadcast::default(); all.len()];
+            for k in 0..40u64 {
+                let slice: Vec<LinkSample> = all
+                    .iter()
+                    .zip(sent.iter_mut())
+                    .map(|(&(from, to), b)| {
+                        broadcast(&mut rng, 0.5, b, s.vehicle.psi_max, n);
+                        let delta = rng.range(0.5, 1.0);
+                        LinkSample {
+                            from,
+                            to,
+                            faded: 1,
+                            valid: u32::from(rng.chance(0.9)),
+                            delta,
+                            delta_mean: 0.75,
+                            sent: *b,
+                            received: b.faded(delta),
+                        }
+                    })
+                    .collect();
+                let mut reversed = slice.clone();
+                reversed.reverse();
+                if k > 0 {
+                    whole.hear(k - 1, &slice);
+                    shuffled.hear(k - 1, &reversed);
+                    let mine = own.mine(&slice);
+                    own.hear(k - 1, &mine);
+                }
+                let m = Measured {
+                    x: rng.range(-5.0, 5.0),
+                    y: rng.range(-5.0, 5.0),
+                    motors_on: 1,
+                    ..Default::default()
+                };
+                let (a, ..) = whole.step(k, m);
+                let (b, ..) = shuffled.step(k, m);
+                let (c, ..) = own.step(k, m);
+                let bits = |o: &plant::bus::AgentOutput| {
+                    let mut v: Vec<u64> = o.tau.iter().map(|x| x.to_bits()).collect();
+                    v.extend(o.diag.iter().map(|x| x.to_bits()));
+                    v
+                };
+                assert_eq!(
+                    bits(&a),
+                    bits(&b),
+                    "{file}, car {me}, tick {k}: reversed slice"
+                );
+                assert_eq!(
+                    bits(&a),
+                    bits(&c),
+                    "{file}, car {me}, tick {k}: own links only"
+                );
+            }
+        }
+    }
+}
