@@ -485,6 +485,7 @@ fn table(rows: &[Row], a: &Args) -> String {
             log_us / r.n as f64,
         );
     }
+    s += &growth(rows);
     if rows.iter().any(|r| r.realtime.is_some()) {
         s += &format!(
             "\nAt wall-clock pace (`fleet run --realtime`), {} simulated s:\n\n",
@@ -525,6 +526,46 @@ fn table(rows: &[Row], a: &Args) -> String {
             cell("recorder"),
             cell("agent L"),
             cell("agent 1")
+        );
+    }
+    s
+}
+
+/// How the fleet's per-tick wall time grows with the team: between consecutive sizes, and
+/// between sizes four times apart (issue 15's bar: 16 → 64 cars at most ×4.5), by the difference
+/// quotient and by the plant loop's mean.
+fn growth(rows: &[Row]) -> String {
+    let mut pairs: Vec<(usize, usize)> = (1..rows.len()).map(|j| (j - 1, j)).collect();
+    for i in 0..rows.len() {
+        for j in i + 1..rows.len() {
+            if rows[j].n == 4 * rows[i].n && !pairs.contains(&(i, j)) {
+                pairs.push((i, j));
+            }
+        }
+    }
+    let cost = |r: &Row| {
+        let f = r.fleet.as_ref()?;
+        Some((f.ipc.map(|x| 1.0 / x), f.sustained.map(|(m, _)| 1.0 / m)))
+    };
+    let mut s = String::new();
+    for (i, j) in pairs {
+        let (Some((qa, la)), Some((qb, lb))) = (cost(&rows[i]), cost(&rows[j])) else {
+            continue;
+        };
+        if s.is_empty() {
+            s += "\nPer-tick wall time of the fleet, growth with the team:\n\n";
+            s += "| followers | team × | by the difference quotient | by the plant loop's mean |\n|---|---:|---:|---:|\n";
+        }
+        let ratio = |a: Option<f64>, b: Option<f64>| {
+            or_dash(a.zip(b).map(|(a, b)| b / a), |x| format!("×{x:.2}"))
+        };
+        s += &format!(
+            "| {} → {} | ×{:.2} | {} | {} |\n",
+            rows[i].n,
+            rows[j].n,
+            rows[j].n as f64 / rows[i].n as f64,
+            ratio(qa, qb),
+            ratio(la, lb)
         );
     }
     s
