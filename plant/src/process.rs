@@ -141,7 +141,8 @@ pub fn run(prefix: &str, s: &Scenario, opts: &Options) -> Result<Outcome, BusErr
     let bells = &ports.bells;
 
     // Start only when every process of the run is connected: a sample sent before a subscriber
-    // exists is lost to it.
+    // exists is lost to it, and so is one that finds the recorder's queue full before the
+    // recorder's end of it is attached (`Doorbells::recorder_listening`).
     // A process that dies before tick 0 would never connect: say so at once, not after the
     // timeout (asked every tenth of a second; the poll below is every millisecond).
     let mut polls = 0u32;
