@@ -579,6 +579,81 @@ mod tests {
         crate::bus::remove_leftovers(&p);
     }
 
+    fn event(i: u64) -> crate::bus::Event {
+        use crate::bus::{Event, EventKind, Level, Role};
+        Event::new(i, 0.0, Role::Plant, EventKind::Warning, Level::Info, "e")
+    }
+
+    /// Why the recorder attaches before the plant starts (`Doorbells::recorder_listening`): a
+    /// subscriber that exists but has never received does not hold a blocking publisher back.
+    /// The publisher fills its queue and then drops, without waiting and without an error.
+    #[test]
+    fn a_subscriber_that_never_received_loses_what_outgrows_its_queue() {
+        let p = prefix("unattached");
+        {
+            let bus = Bus::open(&p, "test", 1).unwrap();
+            let ports = bus.ports().unwrap();
+            let sub = Ports::subscriber(&ports.events, 4, "e").unwrap();
+            let publ = publisher(&ports.events, "e").unwrap();
+            for i in 0..10 {
+                publ.send_copy(event(i)).unwrap();
+            }
+            let mut got = 0;
+            while sub.receive().unwrap().is_some() {
+                got += 1;
+            }
+            assert_eq!(got, 4, "only the first queue's worth arrives");
+        }
+        crate::bus::remove_leftovers(&p);
+    }
+
+    /// ... and once it has attached (`update_connections`, as `Subs::listen` does), the same
+    /// publisher waits for it when its queue is full: back-pressure.
+    #[test]
+    fn an_attached_subscriber_holds_a_blocking_publisher_back() {
+        use std::sync::atomic::{AtomicU32, Ordering::SeqCst};
+        use std::sync::{Arc, Barrier};
+        let p = prefix("attached");
+        {
+            let bus = Bus::open(&p, "test", 1).unwrap();
+            let ports = bus.ports().unwrap();
+            let sub = Ports::subscriber(&ports.events, 4, "e").unwrap();
+            let sent = Arc::new(AtomicU32::new(0));
+            let created = Arc::new(Barrier::new(2));
+            let attached = Arc::new(Barrier::new(2));
+            let sender = {
+                let (p, sent, created, attached) =
+                    (p.clone(), sent.clone(), created.clone(), attached.clone());
+                std::thread::spawn(move || {
+                    let bus = Bus::open(&p, "sender", 1).unwrap();
+                    let ports = bus.ports().unwrap();
+                    let publ = publisher(&ports.events, "e").unwrap();
+                    created.wait();
+                    attached.wait();
+                    for i in 0..6 {
+                        publ.send_copy(event(i)).unwrap();
+                        sent.fetch_add(1, SeqCst);
+                    }
+                })
+            };
+            created.wait();
+            use iceoryx2::port::update_connections::UpdateConnections;
+            sub.update_connections().unwrap();
+            attached.wait();
+            std::thread::sleep(Duration::from_millis(300));
+            assert_eq!(sent.load(SeqCst), 4, "the fifth send waits for room");
+            let mut got = 0;
+            while got < 6 {
+                if sub.receive().unwrap().is_some() {
+                    got += 1;
+                }
+            }
+            sender.join().unwrap();
+            assert_eq!(sent.load(SeqCst), 6);
+        }
+        crate::bus::remove_leftovers(&p);
+    }
+
     #[test]
     fn runs_with_different_prefixes_do_not_meet() {
         let (a, b) = (prefix("iso_a"), prefix("iso_b"));
