@@ -218,27 +218,43 @@ fn paused_processes_miss_their_deadlines_and_rejoin() {
     assert!(states.last().unwrap().data.alive);
 }
 
-/// Pauses of 5 s and more, staggered so that the fleet does not race on for seconds of ticks
-/// meanwhile and each one misses a deadline whatever the timing: agent 2 and the leader stopped,
-/// then the channel just after the channel's deadline gave up on them; the agents continued once
-/// the plant's deadline has passed on the tick the channel never closed (2 + 4 s), the channel
-/// 5 s after it stopped. Each misses its deadline, all three answer again, nobody is taken for
-/// dead, and the followers end within their bound.
+/// Pauses of 5 s and more, ordered so that each one misses a deadline whatever the timing and
+/// the fleet does not race on for long without them. The channel is stopped first: the plant is
+/// then stuck on a tick whose links never come, and 200 ms later every agent has sent its output
+/// of that tick. Agent 2 and the leader are stopped then; the stuck tick closes on the plant's
+/// deadline (2 × 1.25 s, the channel's miss), the next one waits for the two agents and closes
+/// on the deadline again (their misses, 5 s after the channel stopped). The agents continue
+/// 5 s after they stopped, the channel 5.3 s after it stopped: all three answer again, nobody is
+/// taken for dead, and the followers end within their bound.
+///
+/// IMPORTANT: with the agents stopped first, as this test did until session 11, an agent that
+/// had already sent the tick's output missed nothing when the channel's own deadline closed that
+/// tick before the channel was stopped, and the fleet ran on for seconds of ticks without the
+/// channel while it was still stopped (a follower then ended 0.13 m off in a 30 s run): both
+/// with the build of session 10 as well, one run in two or three.
 #[test]
 fn five_second_pauses_are_missed_deadlines_and_everyone_rejoins() {
     let dir = TempDir::new("pause-5s");
-    let child = spawn(&dir.0, "ch3-formation", "p.mcap", &["--set", SMALL_LOG]);
+    let extra = [
+        "--duration",
+        "60",
+        "--set",
+        "timing.deadline_ms=1250",
+        "--set",
+        SMALL_LOG,
+    ];
+    let child = spawn(&dir.0, "ch3-formation", "p.mcap", &extra);
     let (channel, _, agents) = roles(child.id(), &["2", "L"]);
     wait_ticking(&dir.path("p.mcap"), 1_000_000);
-    signal("STOP", &agents);
-    std::thread::sleep(Duration::from_millis(2050));
     signal("STOP", &[channel]);
-    std::thread::sleep(Duration::from_millis(4250));
+    std::thread::sleep(Duration::from_millis(200));
+    signal("STOP", &agents);
+    std::thread::sleep(Duration::from_millis(5000));
     signal("CONT", &agents);
-    std::thread::sleep(Duration::from_millis(750));
+    std::thread::sleep(Duration::from_millis(100));
     signal("CONT", &[channel]);
     let o = child.wait_with_output().unwrap();
-    succeeded(&o, "ch3-formation (agent 2, L 6.3 s, channel 5 s paused)");
+    succeeded(&o, "ch3-formation (channel 5.3 s, agent 2 and L 5 s paused)");
     let log = nobody_dead_and_every_follower_back(&dir.0, &dir.path("p.mcap"));
     for who in [Some("2"), Some("L"), None] {
         assert!(
