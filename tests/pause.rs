@@ -254,7 +254,10 @@ fn five_second_pauses_are_missed_deadlines_and_everyone_rejoins() {
     std::thread::sleep(Duration::from_millis(100));
     signal("CONT", &[channel]);
     let o = child.wait_with_output().unwrap();
-    succeeded(&o, "ch3-formation (channel 5.3 s, agent 2 and L 5 s paused)");
+    succeeded(
+        &o,
+        "ch3-formation (channel 5.3 s, agent 2 and L 5 s paused)",
+    );
     let log = nobody_dead_and_every_follower_back(&dir.0, &dir.path("p.mcap"));
     for who in [Some("2"), Some("L"), None] {
         assert!(

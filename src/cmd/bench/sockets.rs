@@ -132,8 +132,16 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
     for k in 0..s.ticks() {
         let t = k as f64 * s.timing.control_period_s;
         let meas = sim.measurements();
+        // Sorted by receiver once a tick, as the fleet's agents read theirs by place: filtering
+        // the tick's links for each agent would cost the hub links × agents.
+        let mut by_receiver: Vec<Vec<&LinkSample>> = vec![Vec::new(); conns.len()];
+        for l in &samples {
+            if let Some(v) = by_receiver.get_mut(l.to as usize) {
+                v.push(l);
+            }
+        }
         for (id, (_, w)) in conns.iter_mut().enumerate() {
-            let mine: Vec<&LinkSample> = samples.iter().filter(|l| l.to as usize == id).collect();
+            let mine = std::mem::take(&mut by_receiver[id]);
             put(w, &[f64::from_bits(k), mine.len() as f64])?;
             put(w, &measured_to(&meas[id]))?;
             for l in mine {

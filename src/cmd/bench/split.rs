@@ -188,10 +188,18 @@ pub fn channel(a: ChannelArgs) -> Result<i32> {
             channel::fade(s.seed, &schedule, from, to, k, t, &states[from as usize])
         }));
         // The agents need their links only at the next tick, and only if there is one.
+        // Sorted by receiver once a tick, as the fleet's agents read theirs by place: filtering
+        // the tick's links for each agent would cost this channel links × agents.
         if k + 1 < s.ticks() {
+            let mut by_receiver: Vec<Vec<&LinkSample>> = vec![Vec::new(); agents.len()];
+            for l in &samples {
+                if let Some(v) = by_receiver.get_mut(l.to as usize) {
+                    v.push(l);
+                }
+            }
             for (id, (_, w)) in agents.iter_mut().enumerate() {
-                let mine = samples.iter().filter(|l| l.to as usize == id);
-                put(w, &[mine.clone().count() as f64])?;
+                let mine = std::mem::take(&mut by_receiver[id]);
+                put(w, &[mine.len() as f64])?;
                 for l in mine {
                     put(w, &link_to(l))?;
                 }
