@@ -40,6 +40,9 @@ use crate::control::{self, Input, Law, Neighbour};
 use crate::error::GainsError;
 
 struct Link {
+    /// Where the link sits in the channel's slice, which holds one sample per link of
+    /// [`Scenario::links`] in that order.
+    slot: usize,
     from: VehicleId,
     weight: f64,
     offset: [f64; 2],
@@ -56,10 +59,8 @@ pub struct Agent {
     team: u32,
     period: f64,
     incoming: Vec<Link>,
-    /// Where this car's links sit in the channel's slice, which holds one sample per link of
-    /// [`Scenario::links`] in that order: `links`, the slice's length.
-    slots: Vec<usize>,
-    links: usize,
+    /// Links of the whole team: the length of the channel's slice.
+    team_links: usize,
     heard: BTreeMap<VehicleId, (u64, LinkSample)>,
     /// Senders whose link to this car carried `valid = 0`: since which tick, and when the bus's
     /// liveness was last asked about them.
@@ -82,11 +83,13 @@ impl Agent {
         } else {
             Some(control::build(s, me)?)
         };
-        let incoming = s
-            .links()
-            .into_iter()
-            .filter(|&(_, to)| to == me)
-            .map(|(from, _)| Link {
+        let all = s.links();
+        let incoming = all
+            .iter()
+            .enumerate()
+            .filter(|&(_, &(_, to))| to == me)
+            .map(|(slot, &(from, _))| Link {
+                slot,
                 from,
                 weight: if from == LEADER {
                     s.pinning(me)
@@ -96,8 +99,6 @@ impl Agent {
                 offset: s.follower(from).map(|f| f.offset).unwrap_or([0.0; 2]),
             })
             .collect();
-        let all = s.links();
-        let slots = (0..all.len()).filter(|&i| all[i].1 == me).collect();
         Ok(Self {
             me,
             law,
@@ -108,8 +109,7 @@ impl Agent {
             team: s.n_followers() as u32,
             period: s.timing.control_period_s,
             incoming,
-            slots,
-            links: all.len(),
+            team_links: all.len(),
             heard: BTreeMap::new(),
             silent_since: BTreeMap::new(),
             dead: BTreeSet::new(),
@@ -128,19 +128,25 @@ impl Agent {
     /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car and
     /// notes when a sender's link fell silent. `links` is the channel's whole slice, or any part
     /// of it ([`Agent::mine`]).
+    ///
+    /// Why not filter the slice: it holds every link of the team, and each car scanning all of
+    /// them made the agents' work per tick grow with the square of the team (190 samples of
+    /// 256 bytes at 64 cars, read by each of 65 agents: 3.2 MB a tick). The channel's whole
+    /// slice is read by place; any other slice is filtered.
     pub fn hear(&mut self, tick: u64, links: &[LinkSample]) {
-        for i in 0..self.slots.len() {
-            let l = self.mine_at(links, i);
-            match l {
-                Some(l) => self.take(tick, l),
-                None => {
-                    // Not the channel's slice as the scenario orders it: look at every sample.
-                    let me = self.me;
-                    for l in links.iter().filter(|l| l.to == me) {
-                        self.take(tick, *l);
-                    }
-                    return;
-                }
+        let by_place = links.len() == self.team_links
+            && self
+                .incoming
+                .iter()
+                .all(|l| links[l.slot].to == self.me && links[l.slot].from == l.from);
+        if by_place {
+            for i in 0..self.incoming.len() {
+                self.take(tick, links[self.incoming[i].slot]);
+            }
+        } else {
+            let me = self.me;
+            for l in links.iter().filter(|l| l.to == me) {
+                self.take(tick, *l);
             }
         }
     }
@@ -148,22 +154,6 @@ impl Agent {
     /// This car's samples of the channel's slice `links`, to keep for a later tick.
     pub fn mine(&self, links: &[LinkSample]) -> Vec<LinkSample> {
         links.iter().filter(|l| l.to == self.me).copied().collect()
-    }
-
-    /// The `i`-th of this car's links in the channel's whole slice `links`; `None` when `links`
-    /// is not that slice.
-    ///
-    /// Why not filter the slice: it holds every link of the team, and each car scanning all of
-    /// them made the agents' work per tick grow with the square of the team (190 samples of
-    /// 256 bytes at 64 cars, read by each of 65 agents: 3.2 MB a tick).
-    fn mine_at(&self, links: &[LinkSample], i: usize) -> Option<LinkSample> {
-        if links.len() != self.links {
-            return None;
-        }
-        links
-            .get(self.slots[i])
-            .filter(|l| l.to == self.me)
-            .copied()
     }
 
     fn take(&mut self, tick: u64, l: LinkSample) {

@@ -117,9 +117,7 @@ impl Subs {
             agents_per_tick,
         })
     }
-}
 
-impl Subs {
     /// Connect to every publisher the recorder records, once they all exist: whether it did.
     /// Called before tick 0 until it does; the plant starts only once it has
     /// ([`plant::bus::Doorbells::recorder_listening`] says why a subscriber that exists is not

@@ -22,8 +22,8 @@ use plant::Scenario;
 use plant::bus::{AgentOutput, LinkSample, TruthState, VehicleId};
 
 use super::wire::{
-    ANSWER, END, LINK, MEASURED, answer_from, answer_to, get, link_from, link_to, measured_from,
-    measured_to, put,
+    ANSWER, END, LINK, MEASURED, answer_from, answer_to, by_receiver, get, link_from, link_to,
+    measured_from, measured_to, put,
 };
 
 /// Ticks the recorder thread may be behind the lock-step before the hub waits for it.
@@ -132,14 +132,7 @@ pub fn run(s: &Scenario, dir: &Path) -> Result<f64> {
     for k in 0..s.ticks() {
         let t = k as f64 * s.timing.control_period_s;
         let meas = sim.measurements();
-        // Sorted by receiver once a tick, as the fleet's agents read theirs by place: filtering
-        // the tick's links for each agent would cost the hub links × agents.
-        let mut by_receiver: Vec<Vec<&LinkSample>> = vec![Vec::new(); conns.len()];
-        for l in &samples {
-            if let Some(v) = by_receiver.get_mut(l.to as usize) {
-                v.push(l);
-            }
-        }
+        let mut by_receiver = by_receiver(&samples, conns.len());
         for (id, (_, w)) in conns.iter_mut().enumerate() {
             let mine = std::mem::take(&mut by_receiver[id]);
             put(w, &[f64::from_bits(k), mine.len() as f64])?;

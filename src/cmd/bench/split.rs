@@ -34,7 +34,8 @@ use plant::bus::{AgentOutput, LinkSample, VehicleId};
 
 use super::wire::{
     ANSWER, BROADCAST, END, LINK, MEASURED, TRUTH, answer_from, answer_to, broadcast_from,
-    broadcast_to, get, link_from, link_to, measured_from, measured_to, put, truth_from, truth_to,
+    broadcast_to, by_receiver, get, link_from, link_to, measured_from, measured_to, put,
+    truth_from, truth_to,
 };
 
 type Reader = BufReader<UnixStream>;
@@ -188,15 +189,8 @@ pub fn channel(a: ChannelArgs) -> Result<i32> {
             channel::fade(s.seed, &schedule, from, to, k, t, &states[from as usize])
         }));
         // The agents need their links only at the next tick, and only if there is one.
-        // Sorted by receiver once a tick, as the fleet's agents read theirs by place: filtering
-        // the tick's links for each agent would cost this channel links × agents.
         if k + 1 < s.ticks() {
-            let mut by_receiver: Vec<Vec<&LinkSample>> = vec![Vec::new(); agents.len()];
-            for l in &samples {
-                if let Some(v) = by_receiver.get_mut(l.to as usize) {
-                    v.push(l);
-                }
-            }
+            let mut by_receiver = by_receiver(&samples, agents.len());
             for (id, (_, w)) in agents.iter_mut().enumerate() {
                 let mine = std::mem::take(&mut by_receiver[id]);
                 put(w, &[mine.len() as f64])?;

@@ -195,6 +195,19 @@ pub(super) fn truth_from(x: &[f64; TRUTH]) -> TruthState {
     }
 }
 
+/// A tick's links grouped by receiver (index = vehicle id, `n` of them), in the tick's order:
+/// what each agent is sent. Grouped once a tick, as the fleet's agents read theirs by place;
+/// filtering the tick's links for each agent would cost links × agents.
+pub fn by_receiver(links: &[LinkSample], n: usize) -> Vec<Vec<&LinkSample>> {
+    let mut out: Vec<Vec<&LinkSample>> = vec![Vec::new(); n];
+    for l in links {
+        if let Some(v) = out.get_mut(l.to as usize) {
+            v.push(l);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
