@@ -135,10 +135,7 @@ impl Agent {
     /// slice is read by place; any other slice is filtered.
     pub fn hear(&mut self, tick: u64, links: &[LinkSample]) {
         let by_place = links.len() == self.team_links
-            && self
-                .incoming
-                .iter()
-                .all(|l| links[l.slot].to == self.me && links[l.slot].from == l.from);
+            && self.incoming.iter().all(|l| links[l.slot].to == self.me);
         if by_place {
             for i in 0..self.incoming.len() {
                 self.take(tick, links[self.incoming[i].slot]);
