@@ -83,6 +83,52 @@ pub fn create_partial(path: &Path) -> Result<File, Error> {
     Ok(f)
 }
 
+/// A file without a name in the directory of `path`, to read and write, gone when closed (or when
+/// the process dies): where the log's writer keeps its chunk indexes until the summary. Beside the
+/// log, so that it shares the log's file system (and its free space) rather than a `/tmp` that
+/// may be memory. `O_TMPFILE` where the file system has it, else a hidden file removed at once.
+pub fn scratch_beside(path: &Path) -> Result<File, Error> {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let unnamed = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(libc::O_TMPFILE)
+        .mode(PRIVATE)
+        .open(dir);
+    match unnamed {
+        Ok(f) => Ok(f),
+        // Not every file system has O_TMPFILE (EOPNOTSUPP; EISDIR from kernels without it).
+        Err(e)
+            if matches!(
+                e.raw_os_error(),
+                Some(libc::EOPNOTSUPP) | Some(libc::EISDIR) | Some(libc::EINVAL)
+            ) =>
+        {
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let named = dir.join(format!(".{name}.index-{}", std::process::id()));
+            let f = OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create_new(true)
+                .mode(PRIVATE)
+                .open(&named)
+                .map_err(Error::io(&named))?;
+            std::fs::remove_file(&named).map_err(Error::io(&named))?;
+            Ok(f)
+        }
+        Err(source) => Err(Error::Io {
+            path: dir.into(),
+            source,
+        }),
+    }
+}
+
 /// Open `path` to write a log into: the partial file the launcher made, truncated (its mode
 /// kept), or a new [`PRIVATE`] one.
 pub fn open_for_writing(path: &Path) -> Result<File, Error> {

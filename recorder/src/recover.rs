@@ -484,9 +484,17 @@ mod tests {
 
     /// A finished log written by the recorder's writer, `ticks` ticks of a one-follower run.
     fn finished_log(path: &Path, s: &Scenario) {
-        use crate::writer::{End, LogWriter, Losses, TickData};
+        let w = crate::writer::LogWriter::create(path, s, &crate::laws::Laws::default()).unwrap();
+        write_ticks(w, s);
+    }
+
+    /// Every tick of `s` into `w`, then the log finished; what `w` wrote to.
+    fn write_ticks<W: std::io::Write + std::io::Seek>(
+        mut w: crate::writer::LogWriter<W>,
+        s: &Scenario,
+    ) -> W {
+        use crate::writer::{End, Losses, TickData};
         use plant::bus::{AgentOutput, TruthState, truth_flags};
-        let mut w = LogWriter::create(path, s, &crate::laws::Laws::default()).unwrap();
         for k in 0..s.ticks() {
             let truth: Vec<TruthState> = (0..2)
                 .map(|i| TruthState {
@@ -512,7 +520,52 @@ mod tests {
             })
             .unwrap();
         }
-        w.finish(Losses::default(), End::Complete).unwrap();
+        w.finish(Losses::default(), End::Complete).unwrap().1
+    }
+
+    #[test]
+    fn chunk_indexes_kept_on_disk_give_the_bytes_of_indexes_kept_in_memory() {
+        // `LogWriter::create` keeps the chunk indexes in an unnamed file until the summary;
+        // `LogWriter::new` on memory keeps them in the `mcap` writer's list.
+        let d = dir("spill");
+        let s = long(20.0);
+        let on_disk = d.join("disk.mcap");
+        finished_log(&on_disk, &s);
+        let laws = crate::laws::Laws::default();
+        let w = crate::writer::LogWriter::new(
+            std::io::Cursor::new(Vec::new()),
+            &s,
+            &laws,
+            Path::new("memory"),
+        )
+        .unwrap();
+        let in_memory = write_ticks(w, &s).into_inner();
+        let bytes = std::fs::read(&on_disk).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+        assert!(
+            summary.chunk_indexes.len() >= 3,
+            "{} chunks: too few to show the order of the spilled indexes",
+            summary.chunk_indexes.len()
+        );
+        assert!(
+            summary
+                .chunk_indexes
+                .iter()
+                .all(|c| !c.message_index_offsets.is_empty()),
+            "a chunk index without message indexes"
+        );
+        assert_eq!(
+            summary.stats.as_ref().map(|s| s.chunk_count as usize),
+            Some(summary.chunk_indexes.len())
+        );
+        assert!(bytes == in_memory, "the two logs differ");
+        // Nothing but the log is left beside it.
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, [std::ffi::OsString::from("disk.mcap")]);
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     fn count(path: &Path) -> BTreeMap<String, u64> {

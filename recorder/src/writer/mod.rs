@@ -59,11 +59,11 @@ pub const META_RUN: &str = "run";
 /// Name of the metadata record describing how the recording ended.
 pub const META_RECORDING: &str = "recording";
 
-/// Uncompressed chunk size per channel of the log, bytes. The writer holds one chunk index per
-/// chunk until the summary is written, with one message-index offset per channel (~35 bytes of
-/// heap each, in the `mcap` crate's `BTreeMap`): the recorder's only memory that grows with the
-/// run. Chunks that grow with the channel count keep it at about 35 B / 512 KiB of uncompressed
-/// log, ~250 B per MiB of file at zstd's ~3.5×, whatever the team size.
+/// Uncompressed chunk size per channel of the log, bytes. Each chunk has an index in the summary
+/// with one message-index offset per channel in the chunk (10 bytes in the file; a reader such as
+/// Foxglove holds them all from the moment it opens the log). Chunks that grow with the channel
+/// count keep that at about 10 B per 512 KiB of uncompressed log whatever the team size. While
+/// the log is written those indexes wait on disk, not in memory ([`LogWriter::create`]).
 const CHUNK_BYTES_PER_CHANNEL: u64 = 512 << 10;
 /// Smallest and largest chunk, bytes. The chunk being written costs 16 bytes of message index per
 /// message in memory (a 64 MiB chunk of ~150-byte messages: ~7 MiB), and Foxglove decompresses a
@@ -167,14 +167,21 @@ const MAX_VEHICLE_ID: VehicleId = u16::MAX as VehicleId;
 
 impl LogWriter<BufWriter<File>> {
     /// Create (truncate) the file at `path` and write the log's header, metadata and channels.
+    /// The chunk indexes wait for the summary in an unnamed file beside it
+    /// ([`crate::logfile::scratch_beside`]), so that the writer's memory does not grow with the
+    /// run.
     pub fn create(path: &Path, scenario: &Scenario, laws: &Laws) -> Result<Self, Error> {
         let file = crate::logfile::open_for_writing(path)?;
-        Self::new(
+        let mut w = Self::new(
             BufWriter::with_capacity(1 << 20, file),
             scenario,
             laws,
             path,
-        )
+        )?;
+        w.mcap
+            .spill_chunk_indexes(crate::logfile::scratch_beside(path)?)
+            .map_err(Error::mcap(path))?;
+        Ok(w)
     }
 }
 
