@@ -12,8 +12,9 @@ use crate::topics::{Inputs, PlotCar, PlotLink, PlotMsg};
 /// `/plot` is written in chunks of its own, so that Foxglove, which reads a chunk only if it holds
 /// a topic it needs, fills a layout's plots without decompressing the whole log (a 60 s,
 /// 16-car log is ~1.5 GB of chunks). Its samples are held back and written as one chunk when
-/// this many bytes (~20 s at 16 followers) or this much simulated time have gathered (and at the end): each batch also
-/// closes the data chunk being written, one more chunk index (~4 KiB at 16 followers) per batch.
+/// this many bytes (~20 s at 16 followers) or this much simulated time have gathered (and at the
+/// end): each batch also closes the data chunk being written, one more chunk index in the summary
+/// (~1.2 KiB at 16 followers) per batch.
 const PLOT_BATCH_BYTES: usize = 2 << 20;
 const PLOT_BATCH_NS: u64 = 20_000_000_000;
 
