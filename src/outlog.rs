@@ -130,7 +130,7 @@ pub fn settle(
                 dropped: sum.dropped,
             },
             // Killed between the rename and the summary: the log says it itself.
-            None => match recorder::Log::load(out) {
+            None => match recorder::Digest::load(out) {
                 Ok(log) => Held::Finished {
                     ticks: log.ticks_held(),
                     dropped: log.dropped(),

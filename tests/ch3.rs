@@ -41,7 +41,7 @@ fn finish(r: Running) -> Log {
     let o = r.child.wait_with_output().expect("wait for fleet");
     let a: Vec<&str> = r.args.iter().map(String::as_str).collect();
     assert!(o.status.success(), "{}", describe(&a, &o));
-    Log::load(&r.out).unwrap_or_else(|e| panic!("{}: {e}", r.out.display()))
+    crate::util::load_log(&r.out)
 }
 
 fn bundled(name: &str) -> PathBuf {

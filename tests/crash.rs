@@ -127,7 +127,7 @@ fn a_scheduled_agent_crash_is_logged_the_rest_reassign_and_the_log_repeats() {
         stderr(&o)
     );
     python_validate(&dir.path("a.mcap"));
-    let log = recorder::Log::load(&dir.path("a.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("a.mcap"));
     let t = check_reassigned(&log, 12.0);
     assert!((t - 2.0).abs() < 1e-9, "dies on its tick, t = {t}");
     // The report counts the dead car out of the formation from its death on.
@@ -193,7 +193,7 @@ fn an_external_sigkill_of_an_agent_is_the_same_case() {
     );
     assert!(stderr(&o).contains("agent 3 was killed by signal 9"));
     python_validate(&dir.path("k.mcap"));
-    let log = recorder::Log::load(&dir.path("k.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("k.mcap"));
     let died = events(&log, "process_died");
     assert!(
         died.first().is_some_and(|d| d.0 < 6.0),
@@ -255,7 +255,7 @@ fn a_dead_channel_leaves_every_car_on_the_leader_and_the_run_finishes() {
         counts["topics"]["/plant/vehicles/1/state"].as_u64(),
         Some(6000)
     );
-    let log = recorder::Log::load(&dir.path("c.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("c.mcap"));
     let died = events(&log, "process_died");
     assert_eq!(died.len(), 1, "{:?}", all_messages(&log));
     assert!(
@@ -319,7 +319,7 @@ fn a_dead_recorder_fails_the_run_clearly_and_its_log_is_recovered() {
         .as_u64()
         .unwrap();
     assert!(states > 0 && states <= 3000, "{states} states kept");
-    let log = recorder::Log::load(&dir.path("r.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("r.mcap"));
     let died = events(&log, "process_died");
     assert_eq!(died.len(), 1, "{:?}", all_messages(&log));
     assert!(
@@ -373,7 +373,7 @@ fn a_dead_plant_fails_the_run_clearly_and_the_recorder_finishes_the_log() {
         counts["topics"]["/plant/vehicles/1/state"].as_u64(),
         Some(3000)
     );
-    let log = recorder::Log::load(&dir.path("p.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("p.mcap"));
     let died = events(&log, "process_died");
     assert_eq!(died.len(), 1, "{:?}", all_messages(&log));
     assert!(
@@ -445,7 +445,7 @@ fn a_killed_launcher_leaves_no_process_and_nothing_on_disk() {
     // The recorder finished the log: indexed, with its summary, short of the run's end.
     let counts = python_validate(&dir.path("o.mcap"));
     assert_eq!(counts["_summary"], true, "{counts}");
-    let log = recorder::Log::load(&dir.path("o.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("o.mcap"));
     let written = log
         .recording
         .as_ref()

@@ -332,7 +332,7 @@ fn a_killed_agent_is_logged_and_the_run_finishes() {
         "shared memory left behind"
     );
     python_validate(&dir.path("kill.mcap"));
-    let log = recorder::Log::load(&dir.path("kill.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("kill.mcap"));
     let died: Vec<_> = log
         .events
         .iter()

@@ -105,7 +105,7 @@ fn missed_and_back(log: &recorder::Log, who: Option<&str>) -> bool {
 /// No process was declared dead, no car excluded, each follower ends within the scenario's
 /// bound (`expect.max_rms_error_m`).
 fn nobody_dead_and_every_follower_back(dir: &Path, log_path: &Path) -> recorder::Log {
-    let log = recorder::Log::load(log_path).unwrap();
+    let log = crate::util::load_log(log_path);
     let died: Vec<_> = events(&log)
         .into_iter()
         .filter(|e| e.0 == "process_died" || e.3.contains("died"))
@@ -149,7 +149,7 @@ fn a_pause_below_the_deadline_changes_nothing() {
     signal("CONT", &[channel]);
     let o = child.wait_with_output().unwrap();
     succeeded(&o, "ch3-formation (paused 1.5 s)");
-    let log = recorder::Log::load(&dir.path("p.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("p.mcap"));
     let odd: Vec<_> = events(&log)
         .into_iter()
         .filter(|e| e.0 != "start" && e.0 != "end" && e.1 != "recorder")

@@ -8,7 +8,7 @@ fn logged_truth_obeys_the_kinematics_of_eq_2_2() {
     let dir = TempDir::new("kinematics");
     fleet_ok(&dir.0, &["run", "--duration", "4", "--out", "k.mcap"]);
     let l = plant::VehicleParams::default().l;
-    let log = recorder::Log::load(&dir.path("k.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("k.mcap"));
     for id in ["1", "2"] {
         let s = &log.states[id];
         assert!(s.len() > 3000, "{} states", s.len());
@@ -41,7 +41,7 @@ fn the_in_process_twin_gives_the_same_numbers_as_the_processes() {
     s.duration_s = 12.0;
     let twin = fleet::inprocess::simulate(&s, |_| {}).unwrap();
     fleet_ok(&dir.0, &["run", "--duration", "12", "--out", "twin.mcap"]);
-    let log = recorder::Log::load(&dir.path("twin.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("twin.mcap"));
     for id in [1u32, 2] {
         let from_log = log
             .rms_error(&id.to_string(), s.expect.settle_s, s.duration_s)

@@ -186,7 +186,7 @@ fn sigterm_or_sigint_to_the_recorder_alone_fails_the_run_and_names_the_gap() {
             (r["ticks"].as_u64(), r["ticks_expected"].as_u64()),
             (Some(held), Some(30000))
         );
-        let log = recorder::Log::load(&path).unwrap();
+        let log = crate::util::load_log(&path);
         let last = &log.events.last().unwrap().data;
         assert!(
             last.role == "recorder"
@@ -246,7 +246,7 @@ fn a_recorder_that_dies_before_writing_leaves_an_existing_file_byte_identical() 
     let (held, of, _) = gap_in(&err).unwrap_or_else(|| panic!("no gap named: {err}"));
     assert!(of == 6000 && held > 0 && held <= 3000, "{err}");
     python_validate(&dir.path("old.mcap"));
-    let log = recorder::Log::load(&dir.path("old.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("old.mcap"));
     assert_eq!(
         (log.run.duration_s, log.ticks_held()),
         (6.0, held),

@@ -69,7 +69,7 @@ fn scale_16_faults_reforms_optimally_after_each_fault() {
     let (stdout, pid) = run(&dir, "scale-16-faults", &[]);
     assert!(stdout.contains("expect: pass"), "{stdout}");
     assert!(shm_entries(&format!("fleet{pid}x")).is_empty());
-    let log = recorder::Log::load(&dir.path("scale-16-faults.mcap")).unwrap();
+    let log = crate::util::load_log(&dir.path("scale-16-faults.mcap"));
     // Re-assignments by tick: every car that solved one at a tick.
     let mut by_tick: BTreeMap<u64, Vec<_>> = BTreeMap::new();
     for a in &log.assignments {

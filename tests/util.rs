@@ -245,8 +245,24 @@ pub struct Bundled {
 
 impl Bundled {
     pub fn load(&self) -> recorder::Log {
-        recorder::Log::load(&self.log).unwrap_or_else(|e| panic!("{}: {e}", self.log.display()))
+        load_log(&self.log)
     }
+}
+
+/// The log at `path`, loaded whole; and, for every log a test reads, the check that what the
+/// report streams from the file (`recorder::Digest::load`, what `fleet run` and `fleet report`
+/// use) is what the loaded log gives (`Digest::of`): the same error series, separation, events
+/// and counts.
+pub fn load_log(path: &Path) -> recorder::Log {
+    let log = recorder::Log::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let streamed =
+        recorder::Digest::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        streamed == recorder::Digest::of(&log),
+        "{}: the report's streamed digest differs from the loaded log's",
+        path.display()
+    );
+    log
 }
 
 pub fn bundled(scenario: &str, extra: &[&str]) -> Bundled {
@@ -316,7 +332,7 @@ pub fn finish_run(
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     assert!(o.status.success(), "{}", describe(&a, &o));
     let path = dir.join(out);
-    recorder::Log::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    load_log(&path)
 }
 
 /// `scenarios/ch3-reassignment.toml` (four cars under DFTFC) made into a crash scenario in `dir`:

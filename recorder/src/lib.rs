@@ -61,5 +61,5 @@ pub mod writer;
 
 pub use error::Error;
 pub use process::run;
-pub use report::{Log, Report, report, table};
+pub use report::{Digest, Log, Report, report, table};
 pub use writer::{End, LogWriter, Losses, Summary, TickData};

@@ -14,7 +14,7 @@ use plant::bus::{
 use plant::scenario::Scenario;
 use recorder::laws::{InternalsPlot, Law, Laws};
 use recorder::process::Collector;
-use recorder::report::{Log, Report, VehicleRole};
+use recorder::report::{Digest, Log, Report, VehicleRole};
 use recorder::writer::{End, LogWriter, Losses, TickData};
 
 const SCENARIO: &str = r#"
@@ -265,9 +265,19 @@ fn laws(s: &Scenario) -> Laws {
 
 /// Write the synthetic run straight through the writer.
 fn write_direct(s: &Scenario) -> Vec<u8> {
+    write_ticks_in(s, false)
+}
+
+/// Write the synthetic run straight through the writer, its ticks last to first if `reverse`
+/// (no recorder writes that: it stands for a file in another order).
+fn write_ticks_in(s: &Scenario, reverse: bool) -> Vec<u8> {
     let mut w = LogWriter::new(Cursor::new(Vec::new()), s, &laws(s), Path::new("memory")).unwrap();
     let evs = events();
-    for d in ticks(s) {
+    let mut all = ticks(s);
+    if reverse {
+        all.reverse();
+    }
+    for d in all {
         w.write_tick(&TickData {
             tick: d.tick,
             t: d.t,
@@ -382,6 +392,25 @@ fn same_data_same_bytes() {
     ma.sort();
     mc.sort();
     assert_eq!(ma, mc);
+}
+
+#[test]
+fn the_report_s_digest_of_a_file_is_the_digest_of_the_loaded_log() {
+    let s = scenario();
+    for (name, reverse) in [("in-order.mcap", false), ("reversed.mcap", true)] {
+        let path = out_dir().join(name);
+        std::fs::write(&path, write_ticks_in(&s, reverse)).unwrap();
+        let log = Log::load(&path).unwrap();
+        let digest = Digest::load(&path).unwrap();
+        assert_eq!(digest, Digest::of(&log), "{name}");
+        assert_eq!(
+            Report::from_digest(&digest),
+            Report::from_log(&log),
+            "{name}"
+        );
+        assert!(digest.errors.values().all(|e| !e.is_empty()), "{name}");
+        assert!(digest.min_separation.is_some(), "{name}");
+    }
 }
 
 #[test]

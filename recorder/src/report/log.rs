@@ -5,17 +5,17 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
-use plant::bus::{parse_vehicle, vehicle_name};
 use plant::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
+use super::measures;
 use crate::error::Error;
 use crate::laws::{Laws, META_LAWS};
 use crate::proto;
 use crate::topics::{
     AssignmentMsg, DiagnosticsMsg, EventMsg, Layout, LinkMsg, ReferenceMsg, StateMsg, Topic,
 };
-use crate::writer::{End, Losses, META_RECORDING, META_RUN, META_SCENARIO, simulated};
+use crate::writer::{End, Losses, META_RECORDING, META_RUN, META_SCENARIO};
 
 /// A message with its log time.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,30 +139,20 @@ pub fn scenario_of(path: &Path) -> Result<Scenario, Error> {
     scenario_in(&metadata(&bytes, path)?, path)
 }
 
-/// The laws a log's agents ran (its `laws` metadata); `None` for a log written before the
-/// recorder stored them.
-pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
-    let bytes = crate::logfile::read(path)?;
-    let metas = metadata(&bytes, path)?;
-    let Some(json) = metas.get(META_LAWS).and_then(|m| m.get("json")) else {
-        return Ok(None);
-    };
-    serde_json::from_str(json)
-        .map(Some)
-        .map_err(|e| Error::format(path, format!("metadata `{META_LAWS}`: {e}")))
+/// What a log's metadata says: the scenario, the run, and how the recording ended.
+pub(super) struct Header {
+    pub scenario: Scenario,
+    pub run: RunInfo,
+    pub recording: Option<Recording>,
 }
 
-impl Log {
-    /// Read the log at `path`.
-    pub fn load(path: &Path) -> Result<Self, Error> {
-        let bytes = crate::logfile::read(path)?;
-        Self::from_bytes(&bytes, path)
-    }
-
-    /// Read a log held in memory; `path` only names it in errors.
-    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, Error> {
-        let metas = metadata(bytes, path)?;
-        let scenario = scenario_in(&metas, path)?;
+impl Header {
+    /// From a log's metadata records, by name; `path` only names the log in errors.
+    pub(super) fn of(
+        metas: &BTreeMap<String, BTreeMap<String, String>>,
+        path: &Path,
+    ) -> Result<Self, Error> {
+        let scenario = scenario_in(metas, path)?;
         let run = {
             let m = metas
                 .get(META_RUN)
@@ -204,7 +194,79 @@ impl Log {
                 })
             }
         };
+        Ok(Self {
+            scenario,
+            run,
+            recording,
+        })
+    }
+}
 
+/// The protobuf schema of a per-tick topic's channel, or an error naming the topic: a log of an
+/// older fleet wrote these as JSON.
+pub(super) fn proto_schema<'a>(
+    schema: Option<&'a mcap::Schema<'a>>,
+    message_encoding: &str,
+    topic: &str,
+    path: &Path,
+) -> Result<&'a mcap::Schema<'a>, Error> {
+    schema
+        .filter(|s| s.encoding == "protobuf" && message_encoding == "protobuf")
+        .ok_or_else(|| {
+            Error::format(
+                path,
+                format!(
+                    "{topic}: message encoding {message_encoding:?}, expected protobuf (a log of an older fleet?)"
+                ),
+            )
+        })
+}
+
+/// The field numbers of `schema`, read once per schema id into `numbering`.
+pub(super) fn numbers_of<'n>(
+    numbering: &'n mut HashMap<u16, HashMap<String, usize>>,
+    schema: &mcap::Schema<'_>,
+    topic: &str,
+    path: &Path,
+) -> Result<&'n HashMap<String, usize>, Error> {
+    match numbering.entry(schema.id) {
+        std::collections::hash_map::Entry::Occupied(e) => Ok(&*e.into_mut()),
+        std::collections::hash_map::Entry::Vacant(e) => {
+            let n = proto::field_numbers(&schema.name, &schema.data).map_err(|e| {
+                Error::format(path, format!("{topic}: schema {}: {e}", schema.name))
+            })?;
+            Ok(&*e.insert(n))
+        }
+    }
+}
+
+/// The laws a log's agents ran (its `laws` metadata); `None` for a log written before the
+/// recorder stored them.
+pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
+    let bytes = crate::logfile::read(path)?;
+    let metas = metadata(&bytes, path)?;
+    let Some(json) = metas.get(META_LAWS).and_then(|m| m.get("json")) else {
+        return Ok(None);
+    };
+    serde_json::from_str(json)
+        .map(Some)
+        .map_err(|e| Error::format(path, format!("metadata `{META_LAWS}`: {e}")))
+}
+
+impl Log {
+    /// Read the log at `path`.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        let bytes = crate::logfile::read(path)?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Read a log held in memory; `path` only names it in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, Error> {
+        let Header {
+            scenario,
+            run,
+            recording,
+        } = Header::of(&metadata(bytes, path)?, path)?;
         let mut log = Self {
             path: path.into(),
             scenario,
@@ -242,29 +304,13 @@ impl Log {
                 Topic::State(_) | Topic::Reference(_) | Topic::Diagnostics(_) | Topic::Link(_)
             );
             let numbers = if per_tick {
-                let schema = msg
-                    .channel
-                    .schema
-                    .as_ref()
-                    .filter(|s| s.encoding == "protobuf" && msg.channel.message_encoding == "protobuf")
-                    .ok_or_else(|| {
-                        Error::format(
-                            path,
-                            format!(
-                                "{topic}: message encoding {:?}, expected protobuf (a log of an older fleet?)",
-                                msg.channel.message_encoding
-                            ),
-                        )
-                    })?;
-                match numbering.entry(schema.id) {
-                    std::collections::hash_map::Entry::Occupied(e) => Some(&*e.into_mut()),
-                    std::collections::hash_map::Entry::Vacant(e) => {
-                        let n = proto::field_numbers(&schema.name, &schema.data).map_err(|e| {
-                            Error::format(path, format!("{topic}: schema {}: {e}", schema.name))
-                        })?;
-                        Some(&*e.insert(n))
-                    }
-                }
+                let schema = proto_schema(
+                    msg.channel.schema.as_deref(),
+                    &msg.channel.message_encoding,
+                    topic,
+                    path,
+                )?;
+                Some(numbers_of(&mut numbering, schema, topic, path)?)
             } else {
                 None
             };
@@ -337,21 +383,7 @@ impl Log {
     /// The simulated cars of the run, by id (leader first): those with a state topic or that
     /// the scenario simulates.
     pub fn cars(&self) -> Vec<String> {
-        let mut ids: Vec<u32> = self
-            .scenario
-            .vehicle_ids()
-            .into_iter()
-            .filter(|&id| simulated(&self.scenario, id))
-            .collect();
-        for name in self.states.keys() {
-            if let Some(id) = parse_vehicle(name)
-                && !ids.contains(&id)
-            {
-                ids.push(id);
-            }
-        }
-        ids.sort_unstable();
-        ids.into_iter().map(vehicle_name).collect()
+        measures::cars(&self.scenario, self.states.keys())
     }
 
     /// The position error of `vehicle` over time: (t, |(x, y) − (x_ref, y_ref)|) at every log
@@ -377,21 +409,12 @@ impl Log {
 
     /// RMS position error of `vehicle` over t ∈ [t0, t1], m (`None` without samples there).
     pub fn rms_error(&self, vehicle: &str, t0: f64, t1: f64) -> Option<f64> {
-        let (n, sum) = self
-            .errors(vehicle)
-            .into_iter()
-            .filter(|(t, _)| *t >= t0 && *t <= t1)
-            .fold((0usize, 0.0), |(n, s), (_, e)| (n + 1, s + e * e));
-        (n > 0).then(|| (sum / n as f64).sqrt())
+        measures::rms(&self.errors(vehicle), t0, t1)
     }
 
     /// Largest position error of `vehicle` over t ∈ [t0, t1], m.
     pub fn max_error(&self, vehicle: &str, t0: f64, t1: f64) -> Option<f64> {
-        self.errors(vehicle)
-            .into_iter()
-            .filter(|(t, _)| *t >= t0 && *t <= t1)
-            .map(|(_, e)| e)
-            .reduce(f64::max)
+        measures::max(&self.errors(vehicle), t0, t1)
     }
 
     /// The position error of `vehicle` at the last sample.
@@ -410,24 +433,14 @@ impl Log {
                     .push([r.data.x, r.data.y]);
             }
         }
-        let mut best: Option<f64> = None;
-        for cars in at.values() {
-            for (i, a) in cars.iter().enumerate() {
-                for b in &cars[i + 1..] {
-                    let d = (a[0] - b[0]).hypot(a[1] - b[1]);
-                    best = Some(best.map_or(d, |x| x.min(d)));
-                }
-            }
-        }
-        best
+        at.values().fold(None, |best, cars| {
+            measures::min_of(best, measures::closest_pair(cars))
+        })
     }
 
     /// Events of this kind (`fault_onset`, `detected`, …), in time order.
     pub fn events_of<'a>(&'a self, kind: &'a str) -> impl Iterator<Item = &'a EventMsg> + 'a {
-        self.events
-            .iter()
-            .map(|r| &r.data)
-            .filter(move |e| e.kind == kind)
+        measures::events_of(self.events.iter().map(|r| &r.data), kind)
     }
 
     /// Events of this kind about `vehicle` (see the module documentation).
@@ -436,28 +449,12 @@ impl Log {
         kind: &'a str,
         vehicle: &'a str,
     ) -> impl Iterator<Item = &'a EventMsg> + 'a {
-        self.events_of(kind)
-            .filter(move |e| subject(e) == Some(vehicle))
+        measures::events_about(self.events.iter().map(|r| &r.data), kind, vehicle)
     }
 
     /// When `vehicle`'s error, from `from` on, first stays below `band` for `hold` seconds.
     pub fn recovered_at(&self, vehicle: &str, from: f64, band: f64, hold: f64) -> Option<f64> {
-        let mut start: Option<f64> = None;
-        for (t, e) in self
-            .errors(vehicle)
-            .into_iter()
-            .filter(|(t, _)| *t >= from - 1e-9)
-        {
-            if e.is_nan() || e >= band {
-                start = None;
-                continue;
-            }
-            let s = *start.get_or_insert(t);
-            if t - s >= hold - 1e-9 {
-                return Some(s);
-            }
-        }
-        None
+        measures::recovered_at(&self.errors(vehicle), from, band, hold)
     }
 
     /// Messages the recorder reported dropped (0 if it did not finish the file).
@@ -479,12 +476,4 @@ impl Log {
             |r| r.ticks_written,
         )
     }
-}
-
-fn subject(e: &EventMsg) -> Option<&str> {
-    e.vehicle.as_deref().or(if e.role == "agent" {
-        e.source.as_deref()
-    } else {
-        None
-    })
 }

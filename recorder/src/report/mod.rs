@@ -40,11 +40,14 @@
 //! an agent of that vehicle sent it.
 
 mod check;
+mod digest;
 mod log;
+mod measures;
 mod summary;
 mod table;
 
 pub use check::check;
+pub use digest::Digest;
 pub use log::{
     AssignmentRow, DiagnosticsRow, EventRow, LinkRow, Log, Recording, ReferenceRow, RunInfo,
     Stamped, StateRow, laws_of, scenario_of,

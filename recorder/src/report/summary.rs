@@ -9,6 +9,7 @@ use plant::bus::{LEADER, parse_vehicle};
 use plant::scenario::FaultKind;
 use serde::{Deserialize, Serialize};
 
+use super::digest::Digest;
 use super::log::Log;
 use crate::error::Error;
 
@@ -100,6 +101,11 @@ pub struct Report {
 impl Report {
     /// The report of a loaded log.
     pub fn from_log(log: &Log) -> Self {
+        Self::from_digest(&Digest::of(log))
+    }
+
+    /// The report of a digested log.
+    pub fn from_digest(log: &Digest) -> Self {
         let s = &log.scenario;
         let settle = s.expect.settle_s;
         let vehicles = log
@@ -201,7 +207,7 @@ impl Report {
             ticks: log.ticks_held(),
             ticks_expected: log.run.ticks,
             vehicles,
-            min_separation_m: log.min_separation(f64::NEG_INFINITY, f64::INFINITY),
+            min_separation_m: log.min_separation,
             faults,
             messages: log.counts.clone(),
             dropped_messages: log.dropped(),
@@ -211,5 +217,5 @@ impl Report {
 
 /// The report of the log at `path`.
 pub fn report(path: &Path) -> Result<Report, Error> {
-    Ok(Report::from_log(&Log::load(path)?))
+    Ok(Report::from_digest(&Digest::load(path)?))
 }

@@ -1,0 +1,388 @@
+//! What the report needs of a log ([`Digest`]), read in one pass over the file without holding
+//! its messages: each car's position error over time, the run's smallest separation, the events
+//! and the message counts.
+//!
+//! [`super::Log`] holds every per-tick message decoded, ~80 KB a tick at 64 cars (a 30 s log of
+//! 0.8 GB took 5.3 GB and 32 s to report), and it reads the whole file into memory first. The
+//! digest streams the file ([`mcap::sans_io::LinearReader`], one chunk in memory at a time),
+//! decodes only the states and references, and keeps 16 bytes per car and tick: the error series
+//! the report's numbers come from. The two give the same report: [`Digest::of`] makes
+//! the digest of a loaded log, and the tests compare both on every bundled scenario.
+//!
+//! The streaming join (a car's state and reference of the same log time, and every car's
+//! position of one log time for the separation) relies on the recorder's order: each topic in
+//! log-time order, and the states tick by tick. A file out of that order (never written by this
+//! recorder) is read again through [`super::Log`], so the digest is exact either way.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::io::Read;
+use std::path::Path;
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use plant::scenario::Scenario;
+
+use super::log::{EventRow, Header, Log, Recording, RunInfo, Stamped, numbers_of, proto_schema};
+use super::measures::{cars, closest_pair, max, min_of, recovered_at, rms};
+use crate::error::Error;
+use crate::proto;
+use crate::topics::{Layout, ReferenceMsg, StateMsg, Topic};
+
+/// A log digested for the report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Digest {
+    /// The resolved scenario (metadata `scenario`).
+    pub scenario: Scenario,
+    /// Metadata `run`.
+    pub run: RunInfo,
+    /// Metadata `recording`.
+    pub recording: Option<Recording>,
+    /// Per vehicle name: (t, position error) at every log time with a state and a reference.
+    pub errors: BTreeMap<String, Vec<(f64, f64)>>,
+    /// Per vehicle with a state topic: its states.
+    pub states: BTreeMap<String, u64>,
+    /// Smallest distance between two cars at the same log time over the whole run, m.
+    pub min_separation: Option<f64>,
+    /// In log-time order.
+    pub events: Vec<EventRow>,
+    /// Messages per topic (every channel of the file, zero included).
+    pub counts: BTreeMap<String, u64>,
+}
+
+/// A channel of the file, as the digest reads it.
+enum Wanted {
+    State(String),
+    Reference(String),
+    Events,
+    Other,
+}
+
+/// One car's states and references not yet paired, each in log-time order: a state and a
+/// reference of the same log time pair up whichever comes first, as [`Log::errors`] pairs them.
+/// What falls behind the other stream can no longer pair and is dropped, so each holds at most a
+/// tick or two, but for a car whose agent has stopped (its states wait for references that do
+/// not come: 32 bytes a tick).
+#[derive(Default)]
+struct Join {
+    /// Log time, (t, x, y).
+    states: VecDeque<(u64, [f64; 3])>,
+    /// Log time, (x, y).
+    references: VecDeque<(u64, [f64; 2])>,
+    /// Log time of the last state and of the last reference.
+    last: [Option<u64>; 2],
+}
+
+impl Join {
+    /// A state at log time `ns`: its error if its reference came first.
+    fn state(&mut self, ns: u64, s: [f64; 3]) -> Result<Option<(f64, f64)>, OutOfOrder> {
+        Self::advance(&mut self.last[0], ns)?;
+        while self.references.front().is_some_and(|(l, _)| *l < ns) {
+            self.references.pop_front();
+        }
+        if self.references.front().is_some_and(|(l, _)| *l == ns) {
+            let (_, [x, y]) = self.references.pop_front().expect("just seen");
+            return Ok(Some((s[0], (s[1] - x).hypot(s[2] - y))));
+        }
+        self.states.push_back((ns, s));
+        Ok(None)
+    }
+
+    /// A reference at log time `ns`: the error of its state if that came first.
+    fn reference(&mut self, ns: u64, r: [f64; 2]) -> Result<Option<(f64, f64)>, OutOfOrder> {
+        Self::advance(&mut self.last[1], ns)?;
+        while self.states.front().is_some_and(|(l, _)| *l < ns) {
+            self.states.pop_front();
+        }
+        if self.states.front().is_some_and(|(l, _)| *l == ns) {
+            let (_, [t, x, y]) = self.states.pop_front().expect("just seen");
+            return Ok(Some((t, (x - r[0]).hypot(y - r[1]))));
+        }
+        self.references.push_back((ns, r));
+        Ok(None)
+    }
+
+    /// Each stream strictly in log-time order, as the recorder writes it.
+    fn advance(last: &mut Option<u64>, ns: u64) -> Result<(), OutOfOrder> {
+        if last.is_some_and(|l| ns <= l) {
+            return Err(OutOfOrder);
+        }
+        *last = Some(ns);
+        Ok(())
+    }
+}
+
+/// The file's schemas, and what decoding a state or a reference needs of them, made once each.
+#[derive(Default)]
+struct Schemas {
+    by_id: HashMap<u16, mcap::Schema<'static>>,
+    numbering: HashMap<u16, HashMap<String, usize>>,
+    /// By schema id, and whether it is the state's (else the reference's).
+    layouts: HashMap<(u16, bool), Layout>,
+}
+
+impl Schemas {
+    /// The layout of a state (`is_state`) or reference message on `topic`, whose channel has
+    /// schema `id` and `encoding`.
+    fn layout(
+        &mut self,
+        id: Option<u16>,
+        encoding: &str,
+        topic: &str,
+        path: &Path,
+        is_state: bool,
+    ) -> Result<&Layout, Error> {
+        let schema = proto_schema(id.and_then(|id| self.by_id.get(&id)), encoding, topic, path)?;
+        let key = (schema.id, is_state);
+        if !self.layouts.contains_key(&key) {
+            let n = numbers_of(&mut self.numbering, schema, topic, path)?;
+            let fields = if is_state {
+                &proto::STATE
+            } else {
+                &proto::REFERENCE
+            };
+            self.layouts.insert(key, Layout::of(fields, n));
+        }
+        Ok(&self.layouts[&key])
+    }
+}
+
+/// The log is not in the recorder's order: read it through [`Log`] instead.
+struct OutOfOrder;
+
+impl Digest {
+    /// Read the log at `path` for the report.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        match Self::stream(path)? {
+            Ok(d) => Ok(d),
+            Err(OutOfOrder) => Ok(Self::of(&Log::load(path)?)),
+        }
+    }
+
+    fn stream(path: &Path) -> Result<Result<Self, OutOfOrder>, Error> {
+        let (file, len) = crate::logfile::open(path)?;
+        let mut file = file.take(len);
+        let mut reader = LinearReader::new();
+        let mut schemas = Schemas::default();
+        let mut channels: HashMap<u16, (String, Wanted, Option<u16>, String)> = HashMap::new();
+        let mut metas: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
+        let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+        let mut joins: BTreeMap<String, Join> = BTreeMap::new();
+        let mut errors: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        let mut states: BTreeMap<String, u64> = BTreeMap::new();
+        let mut events = Vec::new();
+        // The cars' positions at the log time being read, for the separation.
+        let mut tick: Option<u64> = None;
+        let mut here: Vec<[f64; 2]> = Vec::new();
+        let mut min_separation: Option<f64> = None;
+        while let Some(event) = reader.next_event() {
+            let (opcode, data) = match event.map_err(Error::mcap(path))? {
+                LinearReadEvent::ReadRequest(need) => {
+                    let n = file.read(reader.insert(need)).map_err(Error::io(path))?;
+                    reader.notify_read(n);
+                    continue;
+                }
+                LinearReadEvent::Record { opcode, data } => (opcode, data),
+            };
+            match mcap::parse_record(opcode, data).map_err(Error::mcap(path))? {
+                Record::Schema { header, data } => {
+                    let schema = mcap::Schema {
+                        id: header.id,
+                        name: header.name,
+                        encoding: header.encoding,
+                        data: data.into_owned().into(),
+                    };
+                    schemas.by_id.insert(header.id, schema);
+                }
+                Record::Channel(c) => {
+                    counts.entry(c.topic.clone()).or_insert(0);
+                    let wanted = match Topic::parse(&c.topic) {
+                        Topic::State(id) => Wanted::State(id.to_string()),
+                        Topic::Reference(id) => Wanted::Reference(id.to_string()),
+                        Topic::EventsStructured => Wanted::Events,
+                        _ => Wanted::Other,
+                    };
+                    let schema = (c.schema_id != 0).then_some(c.schema_id);
+                    channels.insert(c.id, (c.topic, wanted, schema, c.message_encoding));
+                }
+                Record::Metadata(m) => {
+                    metas.entry(m.name).or_insert(m.metadata);
+                }
+                Record::Message { header, data } => {
+                    let Some((topic, wanted, schema_id, encoding)) =
+                        channels.get(&header.channel_id)
+                    else {
+                        return Err(Error::format(
+                            path,
+                            format!("a message on unknown channel {}", header.channel_id),
+                        ));
+                    };
+                    *counts.entry(topic.clone()).or_insert(0) += 1;
+                    let ns = header.log_time;
+                    let bad_proto = |e: proto::DecodeError| {
+                        Error::format(path, format!("{topic} message {}: {e}", header.sequence))
+                    };
+                    match wanted {
+                        Wanted::State(id) => {
+                            let s = StateMsg::decode(
+                                &data,
+                                schemas.layout(*schema_id, encoding, topic, path, true)?,
+                            )
+                            .map_err(bad_proto)?;
+                            let name = String::from(id.as_str());
+                            *states.entry(name.clone()).or_insert(0) += 1;
+                            // Every car's position at one log time, then the next.
+                            match tick {
+                                Some(k) if ns < k => return Ok(Err(OutOfOrder)),
+                                Some(k) if ns > k => {
+                                    min_separation = min_of(min_separation, closest_pair(&here));
+                                    here.clear();
+                                }
+                                _ => {}
+                            }
+                            tick = Some(ns);
+                            here.push([s.x, s.y]);
+                            let j = joins.entry(name.clone()).or_default();
+                            match j.state(ns, [s.t, s.x, s.y]) {
+                                Err(e) => return Ok(Err(e)),
+                                Ok(Some(p)) => errors.entry(name).or_default().push(p),
+                                Ok(None) => {}
+                            }
+                        }
+                        Wanted::Reference(id) => {
+                            let r = ReferenceMsg::decode(
+                                &data,
+                                schemas.layout(*schema_id, encoding, topic, path, false)?,
+                            )
+                            .map_err(bad_proto)?;
+                            let name = String::from(id.as_str());
+                            let j = joins.entry(name.clone()).or_default();
+                            match j.reference(ns, [r.x, r.y]) {
+                                Err(e) => return Ok(Err(e)),
+                                Ok(Some(p)) => errors.entry(name).or_default().push(p),
+                                Ok(None) => {}
+                            }
+                        }
+                        Wanted::Events => {
+                            let data = serde_json::from_slice(&data).map_err(|e| {
+                                Error::format(
+                                    path,
+                                    format!("{topic} message {}: {e}", header.sequence),
+                                )
+                            })?;
+                            events.push(Stamped {
+                                log_time_ns: ns,
+                                data,
+                            });
+                        }
+                        Wanted::Other => {}
+                    }
+                }
+                _ => {}
+            }
+        }
+        min_separation = min_of(min_separation, closest_pair(&here));
+        let Header {
+            scenario,
+            run,
+            recording,
+        } = Header::of(&metas, path)?;
+        events.sort_by_key(|r| r.log_time_ns);
+        Ok(Ok(Self {
+            scenario,
+            run,
+            recording,
+            errors,
+            states,
+            min_separation,
+            events,
+            counts,
+        }))
+    }
+}
+
+impl Digest {
+    /// What the report needs of a loaded log ([`Digest::load`] reads the same from a file
+    /// without loading it).
+    pub fn of(log: &Log) -> Self {
+        Self {
+            scenario: log.scenario.clone(),
+            run: log.run.clone(),
+            recording: log.recording.clone(),
+            errors: log
+                .states
+                .keys()
+                .map(|v| (v.clone(), log.errors(v)))
+                .filter(|(_, e)| !e.is_empty())
+                .collect(),
+            states: log
+                .states
+                .iter()
+                .map(|(v, rows)| (v.clone(), rows.len() as u64))
+                .collect(),
+            min_separation: log.min_separation(f64::NEG_INFINITY, f64::INFINITY),
+            events: log.events.clone(),
+            counts: log.counts.clone(),
+        }
+    }
+
+    /// The simulated cars of the run, by id (leader first): those with a state topic or that
+    /// the scenario simulates.
+    pub fn cars(&self) -> Vec<String> {
+        cars(&self.scenario, self.states.keys())
+    }
+
+    fn series(&self, vehicle: &str) -> &[(f64, f64)] {
+        self.errors.get(vehicle).map_or(&[], Vec::as_slice)
+    }
+
+    /// RMS position error of `vehicle` over t ∈ [t0, t1], m (`None` without samples there).
+    pub fn rms_error(&self, vehicle: &str, t0: f64, t1: f64) -> Option<f64> {
+        rms(self.series(vehicle), t0, t1)
+    }
+
+    /// Largest position error of `vehicle` over t ∈ [t0, t1], m.
+    pub fn max_error(&self, vehicle: &str, t0: f64, t1: f64) -> Option<f64> {
+        max(self.series(vehicle), t0, t1)
+    }
+
+    /// The position error of `vehicle` at the last sample.
+    pub fn final_error(&self, vehicle: &str) -> Option<f64> {
+        self.series(vehicle).last().map(|(_, e)| *e)
+    }
+
+    /// When `vehicle`'s error, from `from` on, first stays below `band` for `hold` seconds.
+    pub fn recovered_at(&self, vehicle: &str, from: f64, band: f64, hold: f64) -> Option<f64> {
+        recovered_at(self.series(vehicle), from, band, hold)
+    }
+
+    /// Events of this kind (`fault_onset`, `detected`, …), in time order.
+    pub fn events_of<'a>(
+        &'a self,
+        kind: &'a str,
+    ) -> impl Iterator<Item = &'a crate::topics::EventMsg> + 'a {
+        super::measures::events_of(self.events.iter().map(|r| &r.data), kind)
+    }
+
+    /// Events of this kind about `vehicle` (see the module documentation of [`super`]).
+    pub fn events_about<'a>(
+        &'a self,
+        kind: &'a str,
+        vehicle: &'a str,
+    ) -> impl Iterator<Item = &'a crate::topics::EventMsg> + 'a {
+        super::measures::events_about(self.events.iter().map(|r| &r.data), kind, vehicle)
+    }
+
+    /// Messages the recorder reported dropped (0 if it did not finish the file).
+    pub fn dropped(&self) -> u64 {
+        self.recording.as_ref().map_or(0, |r| r.dropped)
+    }
+
+    /// Ticks the log holds: as the recorder counted them, or, in a file it did not finish (a
+    /// recovered log), the ticks of the car with the most states.
+    pub fn ticks_held(&self) -> u64 {
+        self.recording.as_ref().map_or_else(
+            || self.states.values().copied().max().unwrap_or(0),
+            |r| r.ticks_written,
+        )
+    }
+}
