@@ -49,12 +49,31 @@ pub struct Digest {
     pub counts: BTreeMap<String, u64>,
 }
 
-/// A channel of the file, as the digest reads it.
+/// What the digest takes from a channel's messages; a car by its place in `Cars`.
 enum Wanted {
-    State(String),
-    Reference(String),
+    State(usize),
+    Reference(usize),
     Events,
     Other,
+}
+
+/// A channel of the file, as the digest reads it.
+struct Channel {
+    topic: String,
+    wanted: Wanted,
+    schema: Option<u16>,
+    encoding: String,
+    /// Messages read.
+    count: u64,
+}
+
+/// A car's part of the digest while the file is read.
+#[derive(Default)]
+struct Car {
+    name: String,
+    join: Join,
+    errors: Vec<(f64, f64)>,
+    states: u64,
 }
 
 /// One car's states and references not yet paired, each in log-time order: a state and a
@@ -163,12 +182,12 @@ impl Digest {
         let mut file = file.take(len);
         let mut reader = LinearReader::new();
         let mut schemas = Schemas::default();
-        let mut channels: HashMap<u16, (String, Wanted, Option<u16>, String)> = HashMap::new();
+        // Per channel and per car rather than per topic name: no string is looked up or made
+        // per message.
+        let mut channels: HashMap<u16, Channel> = HashMap::new();
+        let mut cars: Vec<Car> = Vec::new();
+        let mut car_at: HashMap<String, usize> = HashMap::new();
         let mut metas: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
-        let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-        let mut joins: BTreeMap<String, Join> = BTreeMap::new();
-        let mut errors: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        let mut states: BTreeMap<String, u64> = BTreeMap::new();
         let mut events = Vec::new();
         // The cars' positions at the log time being read, for the separation.
         let mut tick: Option<u64> = None;
@@ -194,42 +213,61 @@ impl Digest {
                     schemas.by_id.insert(header.id, schema);
                 }
                 Record::Channel(c) => {
-                    counts.entry(c.topic.clone()).or_insert(0);
+                    let mut car = |id: &str| {
+                        *car_at.entry(id.to_string()).or_insert_with(|| {
+                            cars.push(Car {
+                                name: id.to_string(),
+                                ..Car::default()
+                            });
+                            cars.len() - 1
+                        })
+                    };
                     let wanted = match Topic::parse(&c.topic) {
-                        Topic::State(id) => Wanted::State(id.to_string()),
-                        Topic::Reference(id) => Wanted::Reference(id.to_string()),
+                        Topic::State(id) => Wanted::State(car(id)),
+                        Topic::Reference(id) => Wanted::Reference(car(id)),
                         Topic::EventsStructured => Wanted::Events,
                         _ => Wanted::Other,
                     };
-                    let schema = (c.schema_id != 0).then_some(c.schema_id);
-                    channels.insert(c.id, (c.topic, wanted, schema, c.message_encoding));
+                    // A channel written again (a recovered file may) keeps its count.
+                    channels.entry(c.id).or_insert(Channel {
+                        topic: c.topic,
+                        wanted,
+                        schema: (c.schema_id != 0).then_some(c.schema_id),
+                        encoding: c.message_encoding,
+                        count: 0,
+                    });
                 }
                 Record::Metadata(m) => {
                     metas.entry(m.name).or_insert(m.metadata);
                 }
                 Record::Message { header, data } => {
-                    let Some((topic, wanted, schema_id, encoding)) =
-                        channels.get(&header.channel_id)
+                    let Some(Channel {
+                        topic,
+                        wanted,
+                        schema,
+                        encoding,
+                        count,
+                    }) = channels.get_mut(&header.channel_id)
                     else {
                         return Err(Error::format(
                             path,
                             format!("a message on unknown channel {}", header.channel_id),
                         ));
                     };
-                    *counts.entry(topic.clone()).or_insert(0) += 1;
+                    *count += 1;
                     let ns = header.log_time;
                     let bad_proto = |e: proto::DecodeError| {
                         Error::format(path, format!("{topic} message {}: {e}", header.sequence))
                     };
                     match wanted {
-                        Wanted::State(id) => {
+                        Wanted::State(i) => {
                             let s = StateMsg::decode(
                                 &data,
-                                schemas.layout(*schema_id, encoding, topic, path, true)?,
+                                schemas.layout(*schema, encoding, topic, path, true)?,
                             )
                             .map_err(bad_proto)?;
-                            let name = String::from(id.as_str());
-                            *states.entry(name.clone()).or_insert(0) += 1;
+                            let car = &mut cars[*i];
+                            car.states += 1;
                             // Every car's position at one log time, then the next.
                             match tick {
                                 Some(k) if ns < k => return Ok(Err(OutOfOrder)),
@@ -241,24 +279,22 @@ impl Digest {
                             }
                             tick = Some(ns);
                             here.push([s.x, s.y]);
-                            let j = joins.entry(name.clone()).or_default();
-                            match j.state(ns, [s.t, s.x, s.y]) {
+                            match car.join.state(ns, [s.t, s.x, s.y]) {
                                 Err(e) => return Ok(Err(e)),
-                                Ok(Some(p)) => errors.entry(name).or_default().push(p),
+                                Ok(Some(p)) => car.errors.push(p),
                                 Ok(None) => {}
                             }
                         }
-                        Wanted::Reference(id) => {
+                        Wanted::Reference(i) => {
                             let r = ReferenceMsg::decode(
                                 &data,
-                                schemas.layout(*schema_id, encoding, topic, path, false)?,
+                                schemas.layout(*schema, encoding, topic, path, false)?,
                             )
                             .map_err(bad_proto)?;
-                            let name = String::from(id.as_str());
-                            let j = joins.entry(name.clone()).or_default();
-                            match j.reference(ns, [r.x, r.y]) {
+                            let car = &mut cars[*i];
+                            match car.join.reference(ns, [r.x, r.y]) {
                                 Err(e) => return Ok(Err(e)),
-                                Ok(Some(p)) => errors.entry(name).or_default().push(p),
+                                Ok(Some(p)) => car.errors.push(p),
                                 Ok(None) => {}
                             }
                         }
@@ -281,6 +317,20 @@ impl Digest {
             }
         }
         min_separation = min_of(min_separation, closest_pair(&here));
+        let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+        for c in channels.into_values() {
+            *counts.entry(c.topic).or_insert(0) += c.count;
+        }
+        let states = cars
+            .iter()
+            .filter(|c| c.states > 0)
+            .map(|c| (c.name.clone(), c.states))
+            .collect();
+        let errors = cars
+            .into_iter()
+            .filter(|c| !c.errors.is_empty())
+            .map(|c| (c.name, c.errors))
+            .collect();
         let Header {
             scenario,
             run,
