@@ -169,6 +169,11 @@ pub fn recover(
     let mut w = opts
         .create(BufWriter::with_capacity(1 << 20, file))
         .map_err(Error::mcap(output))?;
+    // As the writer: the chunk indexes wait on disk, so a long log recovers without holding
+    // its index (1 MiB chunks at 64 cars hold ~16 KiB of index each in memory: ~1 GiB for ten
+    // simulated minutes).
+    w.spill_chunk_indexes(crate::logfile::scratch_beside(output)?)
+        .map_err(Error::mcap(output))?;
     let m = |e| Error::mcap(output)(e);
 
     let mut found = Recovered {

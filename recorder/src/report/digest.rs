@@ -19,10 +19,11 @@ use std::io::Read;
 use std::path::Path;
 
 use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
 use plant::scenario::Scenario;
 
-use super::log::{EventRow, Header, Log, Recording, RunInfo, Stamped, numbers_of, proto_schema};
+use super::log::{
+    EventRow, Header, Log, Recording, RunInfo, Stamped, each_record, numbers_of, proto_schema,
+};
 use super::measures::{cars, closest_pair, max, min_of, recovered_at, rms};
 use crate::error::Error;
 use crate::proto;
@@ -165,22 +166,40 @@ impl Schemas {
     }
 }
 
-/// The log is not in the recorder's order: read it through [`Log`] instead.
+/// Why the digest stopped reading.
+enum Stop {
+    Failed(Error),
+    /// The log is not in the recorder's order: read it through [`Log`] instead.
+    OutOfOrder,
+}
+
+impl From<Error> for Stop {
+    fn from(e: Error) -> Self {
+        Self::Failed(e)
+    }
+}
+
+/// The log is not in the recorder's order (see [`Stop::OutOfOrder`]).
 struct OutOfOrder;
+
+impl From<OutOfOrder> for Stop {
+    fn from(_: OutOfOrder) -> Self {
+        Self::OutOfOrder
+    }
+}
 
 impl Digest {
     /// Read the log at `path` for the report.
     pub fn load(path: &Path) -> Result<Self, Error> {
-        match Self::stream(path)? {
+        match Self::stream(path) {
             Ok(d) => Ok(d),
-            Err(OutOfOrder) => Ok(Self::of(&Log::load(path)?)),
+            Err(Stop::Failed(e)) => Err(e),
+            Err(Stop::OutOfOrder) => Ok(Self::of(&Log::load(path)?)),
         }
     }
 
-    fn stream(path: &Path) -> Result<Result<Self, OutOfOrder>, Error> {
+    fn stream(path: &Path) -> Result<Self, Stop> {
         let (file, len) = crate::logfile::open(path)?;
-        let mut file = file.take(len);
-        let mut reader = LinearReader::new();
         let mut schemas = Schemas::default();
         // Per channel and per car rather than per topic name: no string is looked up or made
         // per message.
@@ -193,16 +212,8 @@ impl Digest {
         let mut tick: Option<u64> = None;
         let mut here: Vec<[f64; 2]> = Vec::new();
         let mut min_separation: Option<f64> = None;
-        while let Some(event) = reader.next_event() {
-            let (opcode, data) = match event.map_err(Error::mcap(path))? {
-                LinearReadEvent::ReadRequest(need) => {
-                    let n = file.read(reader.insert(need)).map_err(Error::io(path))?;
-                    reader.notify_read(n);
-                    continue;
-                }
-                LinearReadEvent::Record { opcode, data } => (opcode, data),
-            };
-            match mcap::parse_record(opcode, data).map_err(Error::mcap(path))? {
+        each_record::<Stop>(file.take(len), len, false, path, |record| {
+            match record {
                 Record::Schema { header, data } => {
                     let schema = mcap::Schema {
                         id: header.id,
@@ -252,7 +263,8 @@ impl Digest {
                         return Err(Error::format(
                             path,
                             format!("a message on unknown channel {}", header.channel_id),
-                        ));
+                        )
+                        .into());
                     };
                     *count += 1;
                     let ns = header.log_time;
@@ -270,7 +282,7 @@ impl Digest {
                             car.states += 1;
                             // Every car's position at one log time, then the next.
                             match tick {
-                                Some(k) if ns < k => return Ok(Err(OutOfOrder)),
+                                Some(k) if ns < k => return Err(Stop::OutOfOrder),
                                 Some(k) if ns > k => {
                                     min_separation = min_of(min_separation, closest_pair(&here));
                                     here.clear();
@@ -279,10 +291,8 @@ impl Digest {
                             }
                             tick = Some(ns);
                             here.push([s.x, s.y]);
-                            match car.join.state(ns, [s.t, s.x, s.y]) {
-                                Err(e) => return Ok(Err(e)),
-                                Ok(Some(p)) => car.errors.push(p),
-                                Ok(None) => {}
+                            if let Some(p) = car.join.state(ns, [s.t, s.x, s.y])? {
+                                car.errors.push(p);
                             }
                         }
                         Wanted::Reference(i) => {
@@ -292,10 +302,8 @@ impl Digest {
                             )
                             .map_err(bad_proto)?;
                             let car = &mut cars[*i];
-                            match car.join.reference(ns, [r.x, r.y]) {
-                                Err(e) => return Ok(Err(e)),
-                                Ok(Some(p)) => car.errors.push(p),
-                                Ok(None) => {}
+                            if let Some(p) = car.join.reference(ns, [r.x, r.y])? {
+                                car.errors.push(p);
                             }
                         }
                         Wanted::Events => {
@@ -315,7 +323,8 @@ impl Digest {
                 }
                 _ => {}
             }
-        }
+            Ok(())
+        })?;
         min_separation = min_of(min_separation, closest_pair(&here));
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
         for c in channels.into_values() {
@@ -337,7 +346,7 @@ impl Digest {
             recording,
         } = Header::of(&metas, path)?;
         events.sort_by_key(|r| r.log_time_ns);
-        Ok(Ok(Self {
+        Ok(Self {
             scenario,
             run,
             recording,
@@ -346,7 +355,7 @@ impl Digest {
             min_separation,
             events,
             counts,
-        }))
+        })
     }
 }
 

@@ -2,9 +2,11 @@
 //! of it over any time window; and the `scenario` and `laws` metadata read without the messages.
 
 use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use plant::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -107,19 +109,57 @@ fn meta_get<T: std::str::FromStr>(
         .ok_or_else(|| Error::format(path, format!("metadata `{record}`: missing or bad `{key}`")))
 }
 
-/// Every metadata record of a log, by name (the first of each name), read linearly without
-/// decompressing a chunk.
+/// Every metadata record of a log, by name (the first of each name), read linearly from `src`
+/// (`len` bytes) without decompressing a chunk.
 fn metadata(
-    bytes: &[u8],
+    src: impl Read,
+    len: u64,
     path: &Path,
 ) -> Result<BTreeMap<String, BTreeMap<String, String>>, Error> {
     let mut metas: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
-    for rec in mcap::read::LinearReader::new(bytes).map_err(Error::mcap(path))? {
-        if let Record::Metadata(m) = rec.map_err(Error::mcap(path))? {
+    each_record(src, len, true, path, |rec| {
+        if let Record::Metadata(m) = rec {
             metas.entry(m.name).or_insert(m.metadata);
         }
-    }
+        Ok::<_, Error>(())
+    })?;
     Ok(metas)
+}
+
+/// The metadata records of the log at `path`, streamed from the file.
+fn metadata_of(path: &Path) -> Result<BTreeMap<String, BTreeMap<String, String>>, Error> {
+    let (file, len) = crate::logfile::open(path)?;
+    metadata(file.take(len), len, path)
+}
+
+/// Every record of the MCAP stream `src` (`len` bytes) to `f`, in file order: the records inside
+/// each chunk one by one, or each chunk whole if `emit_chunks` (then nothing is decompressed).
+/// One record (or chunk) is in memory at a time, and none longer than the file. Stops at the
+/// first error, `f`'s included.
+pub(super) fn each_record<E: From<Error>>(
+    mut src: impl Read,
+    len: u64,
+    emit_chunks: bool,
+    path: &Path,
+    mut f: impl FnMut(Record<'_>) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_emit_chunks(emit_chunks)
+            .with_record_length_limit(usize::try_from(len).unwrap_or(usize::MAX)),
+    );
+    while let Some(event) = reader.next_event() {
+        match event.map_err(Error::mcap(path))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = src.read(reader.insert(need)).map_err(Error::io(path))?;
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                f(mcap::parse_record(opcode, data).map_err(Error::mcap(path))?)?
+            }
+        }
+    }
+    Ok(())
 }
 
 fn scenario_in(
@@ -135,8 +175,7 @@ fn scenario_in(
 
 /// The scenario a log was recorded from (its `scenario` metadata), without reading its messages.
 pub fn scenario_of(path: &Path) -> Result<Scenario, Error> {
-    let bytes = crate::logfile::read(path)?;
-    scenario_in(&metadata(&bytes, path)?, path)
+    scenario_in(&metadata_of(path)?, path)
 }
 
 /// What a log's metadata says: the scenario, the run, and how the recording ended.
@@ -243,8 +282,7 @@ pub(super) fn numbers_of<'n>(
 /// The laws a log's agents ran (its `laws` metadata); `None` for a log written before the
 /// recorder stored them.
 pub fn laws_of(path: &Path) -> Result<Option<Laws>, Error> {
-    let bytes = crate::logfile::read(path)?;
-    let metas = metadata(&bytes, path)?;
+    let metas = metadata_of(path)?;
     let Some(json) = metas.get(META_LAWS).and_then(|m| m.get("json")) else {
         return Ok(None);
     };
@@ -266,7 +304,7 @@ impl Log {
             scenario,
             run,
             recording,
-        } = Header::of(&metadata(bytes, path)?, path)?;
+        } = Header::of(&metadata(bytes, bytes.len() as u64, path)?, path)?;
         let mut log = Self {
             path: path.into(),
             scenario,
