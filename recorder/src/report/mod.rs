@@ -1,10 +1,13 @@
 //! The run report, computed from the MCAP file alone.
 //!
-//! [`Log::load`] reads a log once into per-vehicle time series; its methods answer questions
-//! over arbitrary time windows ([`Log::rms_error`], [`Log::min_separation`], …) (`log`);
-//! [`Report::from_log`] condenses it into the report `fleet run` prints and saves (`summary`),
-//! [`table`] prints it (`table`) and [`check`] judges it against the scenario's `[expect]`
-//! (`check`).
+//! [`Digest::load`] streams a log for what the report needs, each car's error series, the
+//! smallest separation, the events (`digest`); [`Report::from_digest`] condenses it into the
+//! report `fleet run` prints and saves (`summary`), [`table`] prints it (`table`) and [`check`]
+//! judges it against the scenario's `[expect]` (`check`). [`Log::load`] reads a log whole into
+//! per-vehicle time series, every per-tick topic decoded, for the figures and the tests; its
+//! methods answer questions over arbitrary time windows ([`Log::rms_error`],
+//! [`Log::min_separation`], …) (`log`), and [`Digest::of`] digests it. The measures both use are
+//! written once (`measures`).
 //!
 //! Definitions:
 //!
