@@ -2,8 +2,8 @@
 //! its messages: each car's position error over time, the run's smallest separation, the events
 //! and the message counts.
 //!
-//! [`super::Log`] holds every per-tick message decoded, ~80 KB a tick at 64 cars (a 30 s log of
-//! 0.8 GB took 5.3 GB and 32 s to report), and it reads the whole file into memory first. The
+//! [`super::Log`] holds every per-tick message decoded (at 64 cars a 30 s log of
+//! 819 MB took 5.1 GiB and 32 s to report), and it reads the whole file into memory first. The
 //! digest streams the file ([`mcap::sans_io::LinearReader`], one chunk in memory at a time),
 //! decodes only the states and references, and keeps 16 bytes per car and tick: the error series
 //! the report's numbers come from. The two give the same report: [`Digest::of`] makes
@@ -88,14 +88,16 @@ struct Join {
     states: VecDeque<(u64, [f64; 3])>,
     /// Log time, (x, y).
     references: VecDeque<(u64, [f64; 2])>,
-    /// Log time of the last state and of the last reference.
-    last: [Option<u64>; 2],
+    /// Log time of the last state.
+    last_state: Option<u64>,
+    /// Log time of the last reference.
+    last_reference: Option<u64>,
 }
 
 impl Join {
     /// A state at log time `ns`: its error if its reference came first.
     fn state(&mut self, ns: u64, s: [f64; 3]) -> Result<Option<(f64, f64)>, OutOfOrder> {
-        Self::advance(&mut self.last[0], ns)?;
+        Self::advance(&mut self.last_state, ns)?;
         while self.references.front().is_some_and(|(l, _)| *l < ns) {
             self.references.pop_front();
         }
@@ -109,7 +111,7 @@ impl Join {
 
     /// A reference at log time `ns`: the error of its state if that came first.
     fn reference(&mut self, ns: u64, r: [f64; 2]) -> Result<Option<(f64, f64)>, OutOfOrder> {
-        Self::advance(&mut self.last[1], ns)?;
+        Self::advance(&mut self.last_reference, ns)?;
         while self.states.front().is_some_and(|(l, _)| *l < ns) {
             self.states.pop_front();
         }
