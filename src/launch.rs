@@ -116,14 +116,7 @@ pub fn new_prefix() -> String {
     )
 }
 
-/// The run's directory (the resolved scenario, each process's stderr), named by its prefix so
-/// that a run whose launcher died can find and remove it ([`crate::orphans`]).
-pub fn run_dir(prefix: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("{prefix}run"))
-}
-
-/// The environment variable that gives each process of a run its launcher's pid.
-pub const LAUNCHER_ENV: &str = "FLEET_LAUNCHER_PID";
+pub use plant::bus::{LAUNCHER_ENV, run_dir};
 
 /// How a run ended.
 #[derive(Debug)]
@@ -226,7 +219,7 @@ pub struct LaunchOptions {
     pub log_mode: Option<u32>,
     /// Serve the run live at this address (`--live`): a `fleet viewer` process.
     pub live: Option<std::net::SocketAddr>,
-    /// Show a progress bar on the terminal (`fleet::progress`).
+    /// Show a progress bar on the terminal (`crate::progress`).
     pub progress: bool,
 }
 
@@ -301,7 +294,7 @@ impl Spawner<'_> {
         let launcher = std::process::id();
         // The run ends with its launcher, even with a `kill -9` of it: each process gets SIGTERM,
         // which every role takes as a termination, and the last one out cleans up
-        // ([`crate::orphans`]).
+        // ([`plant::bus::LastOut`]).
         // They stay in the launcher's session, which is one of its own ([`crate::session`]): the
         // scheduler takes the whole fleet as one group.
         crate::session::dies_with_us(&mut cmd, libc::SIGTERM, false);
@@ -410,7 +403,7 @@ fn supervise(
         fs::write(&file, 0u64.to_le_bytes())?;
         plant_extra.push("--progress".to_string());
         plant_extra.push(file.to_string_lossy().to_string());
-        progress = Some(fleet::progress::Progress::new(s, file));
+        progress = Some(crate::progress::Progress::new(s, file));
     }
     procs.push(spawner.spawn("plant", &plant_extra, "plant")?);
 

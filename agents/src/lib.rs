@@ -55,7 +55,7 @@
 //! assert!(control::validate(&scenario).unwrap().is_empty());
 //! let mut law = control::build(&scenario, 1).unwrap();
 //! let meas = Measured { vehicle: 1, motors_on: 1, x: 0.0, y: -2.2, v: 1.1, ..Default::default() };
-//! let out = law.step(&Input { t: 0.0, dt: 0.001, me: 1, offset: [0.0, 0.5], meas, leader: None, neighbours: &[] });
+//! let out = law.step(&Input { t: 0.0, dt: 0.001, me: 1, offset: [0.0, 0.5], meas, leader: None, neighbours: &[] }).unwrap();
 //! assert!((out.reference[1] - (-2.2)).abs() < 1e-12); // the slot: 0.5 m left of the virtual vehicle
 //! ```
 
@@ -69,4 +69,4 @@ pub mod observer;
 pub mod process;
 pub mod runtime;
 
-pub use error::GainsError;
+pub use error::{GainsError, LawError};

@@ -37,8 +37,9 @@ use plant::bus::{
 };
 use plant::scenario::CrashProcess;
 
+use crate::control::Law;
 use crate::error::GainsError;
-use crate::runtime::Agent;
+use crate::runtime::{Agent, LawFailure};
 
 /// Why an agent stopped.
 #[derive(Debug, thiserror::Error)]
@@ -66,7 +67,25 @@ pub enum AgentError {
     /// The plant's process died (the bus's liveness says so) before the last tick.
     #[error("agent {0}: the plant died (its process is gone) after tick {1}")]
     PlantDied(String, u64),
+    /// The law failed during the run; the car drove on switched off, excluded by the others,
+    /// and the run went on to its end.
+    #[error("{}", .0.message)]
+    LawFailed(LawFailure),
 }
+
+impl AgentError {
+    /// The exit status of an agent process that ends with this error: [`EXIT_LAW_FAILED`] for
+    /// a law that failed, 1 otherwise.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            AgentError::LawFailed(_) => EXIT_LAW_FAILED,
+            _ => 1,
+        }
+    }
+}
+
+/// The exit status of an agent whose law failed (the run itself went on to its end).
+pub const EXIT_LAW_FAILED: i32 = 3;
 
 /// No tick for this long: time to ask whether the plant is still there.
 const TICK_SILENCE: Duration = Duration::from_millis(100);
@@ -77,8 +96,33 @@ const CHANNEL_CHECK: Duration = Duration::from_millis(20);
 /// How long an agent waits for the first tick before it decides the plant never started.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(90);
 
-/// Run the controller of vehicle `me` in scenario `s` on the bus `prefix`.
+/// Run the controller of vehicle `me` in scenario `s` on the bus `prefix`, its law from the
+/// registry.
 pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError> {
+    let agent = Agent::new(s, me).map_err(|source| AgentError::Gains {
+        vehicle: vehicle_name(me),
+        source,
+    })?;
+    run_agent(prefix, s, me, agent)
+}
+
+/// Run vehicle `me`'s controller with `law`, built by the caller (a Python law: `python -m fleet
+/// agent`); the same loop as [`run`].
+pub fn run_with_law(
+    prefix: &str,
+    s: &Scenario,
+    me: VehicleId,
+    law: Box<dyn Law>,
+) -> Result<u64, AgentError> {
+    run_agent(prefix, s, me, Agent::with_law(s, me, Some(law)))
+}
+
+fn run_agent(
+    prefix: &str,
+    s: &Scenario,
+    me: VehicleId,
+    mut agent: Agent,
+) -> Result<u64, AgentError> {
     let name = vehicle_name(me);
     let bus_err = |source: BusError| AgentError::Bus {
         vehicle: name.clone(),
@@ -96,11 +140,6 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
     let bells = &ports.bells;
     let sink = !s.links().iter().any(|&(from, _)| from == me);
     let crash = CrashSchedule::new(s, CrashProcess::Agent, Some(me));
-
-    let mut agent = Agent::new(s, me).map_err(|source| AgentError::Gains {
-        vehicle: name.clone(),
-        source,
-    })?;
 
     let ticks = s.ticks();
     let link_wait = Duration::from_secs_f64(s.timing.deadline_ms / 1000.0);
@@ -200,7 +239,15 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
                 liveness.push(agent.neighbour_died(id, k));
             }
         }
+        let was_failed = agent.failure().is_some();
         let (out, events, assignment) = agent.step(k, m);
+        if let (false, Some(f)) = (was_failed, agent.failure()) {
+            // Said at once, so that a long run's stderr shows it when it happens.
+            eprintln!(
+                "fleet: warning: {}; its motors are off from now on",
+                f.message
+            );
+        }
         for ev in liveness.into_iter().chain(events) {
             events_pub
                 .send_copy(ev)
@@ -230,7 +277,10 @@ pub fn run(prefix: &str, s: &Scenario, me: VehicleId) -> Result<u64, AgentError>
         k += 1;
     }
     bus.linger_for_recorder(&ports, Duration::from_secs(30));
-    Ok(ticks)
+    match agent.failure() {
+        Some(f) => Err(AgentError::LawFailed(f.clone())),
+        None => Ok(ticks),
+    }
 }
 
 fn ice_err<E: std::fmt::Debug>(name: &str, what: &'static str, e: E) -> AgentError {

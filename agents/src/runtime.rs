@@ -69,7 +69,25 @@ pub struct Agent {
     dead: BTreeSet<VehicleId>,
     /// The channel's process is gone.
     channel_gone: bool,
+    /// How many of `Output::diag` the law names.
+    n_diag: u32,
+    /// The law failed: from then on the car is switched off and presented as excluded.
+    failed: Option<LawFailure>,
+    /// The last reference the law gave, held once it has failed.
+    last_reference: [f64; 3],
     seq: u32,
+}
+
+/// A law that failed ([`crate::control::Law::step`] gave an error, or an output with a number
+/// that is not finite): when, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LawFailure {
+    /// The tick it failed at.
+    pub tick: u64,
+    /// t of that tick, s.
+    pub t: f64,
+    /// What went wrong, where (for a Python law, the traceback's last frame).
+    pub message: String,
 }
 
 /// How often (ticks) a neighbour that stays silent is looked up again in the bus's liveness.
@@ -83,6 +101,12 @@ impl Agent {
         } else {
             Some(control::build(s, me)?)
         };
+        Ok(Self::with_law(s, me, law))
+    }
+
+    /// The controller of vehicle `me` in `s` running `law` (None: the leader's), built by the
+    /// caller: a law the registry does not build, a Python class.
+    pub fn with_law(s: &Scenario, me: VehicleId, law: Option<Box<dyn Law>>) -> Self {
         let all = s.links();
         let incoming = all
             .iter()
@@ -99,7 +123,10 @@ impl Agent {
                 offset: s.follower(from).map(|f| f.offset).unwrap_or([0.0; 2]),
             })
             .collect();
-        Ok(Self {
+        let n_diag = law
+            .as_ref()
+            .map_or(0, |l| l.diagnostic_names().len().min(MAX_DIAG)) as u32;
+        Self {
             me,
             law,
             leader_path: s.leader.path.clone(),
@@ -114,15 +141,23 @@ impl Agent {
             silent_since: BTreeMap::new(),
             dead: BTreeSet::new(),
             channel_gone: false,
+            n_diag,
+            failed: None,
+            last_reference: [0.0; 3],
             seq: 0,
-        })
+        }
     }
 
     /// The name of the law this agent runs.
-    pub fn law_name(&self) -> &'static str {
+    pub fn law_name(&self) -> &str {
         self.law
             .as_ref()
             .map_or(control::leader::NAME, |l| l.name())
+    }
+
+    /// The law's failure, once it has failed.
+    pub fn failure(&self) -> Option<&LawFailure> {
+        self.failed.as_ref()
     }
 
     /// Take the channel's samples of tick `tick`; keeps the valid ones addressed to this car and
@@ -343,32 +378,111 @@ impl Agent {
             leader: leader.as_ref(),
             neighbours: &followers,
         };
-        let o = law.step(&input);
+        let result = if self.failed.is_some() {
+            None
+        } else {
+            Some(law.step(&input).map_err(|e| e.message).and_then(|o| {
+                match non_finite(&o, self.n_diag as usize) {
+                    Some(what) => Err(format!("returned a non-finite number: {what}")),
+                    None => Ok(o),
+                }
+            }))
+        };
+        let mut events = Vec::new();
+        let o = match result {
+            Some(Ok(o)) => o,
+            Some(Err(why)) => {
+                let message = format!(
+                    "vehicle {}'s law `{}` failed at t = {t:.3} s: {why}",
+                    bus::vehicle_name(self.me),
+                    law.name()
+                );
+                let ev = Event::new(
+                    k,
+                    t,
+                    Role::Agent,
+                    EventKind::LawFailed,
+                    Level::Error,
+                    &message,
+                )
+                .vehicle(self.me);
+                events.push(self.event(ev));
+                let ev = Event::new(
+                    k,
+                    t,
+                    Role::Agent,
+                    EventKind::Excluded,
+                    Level::Error,
+                    &format!(
+                        "vehicle {} switched off: its law failed; the others exclude it",
+                        bus::vehicle_name(self.me)
+                    ),
+                )
+                .vehicle(self.me);
+                events.push(self.event(ev));
+                self.failed = Some(LawFailure {
+                    tick: k,
+                    t,
+                    message,
+                });
+                self.switched_off()
+            }
+            None => self.switched_off(),
+        };
+        self.last_reference = o.reference;
         out.tau = o.tau;
         out.motors_on = o.motors_on as u32;
         out.reference = o.reference;
-        out.n_diag = control::diagnostic_names(law.name()).len().min(MAX_DIAG) as u32;
+        out.n_diag = self.n_diag;
         out.diag = o.diag;
         out.state = control::follower_broadcast(&m, &o, self.wheelbase, self.team);
-        let events = o
-            .events
-            .into_iter()
-            .map(|e| {
-                let mut ev = Event::new(k, t, Role::Agent, e.kind, e.level, &e.message)
-                    .vehicle(self.me)
-                    .value(e.value);
-                ev.source = self.me;
-                if let Some(c) = e.channel {
-                    ev = ev.channel(c as u32);
-                }
-                ev.seq = self.seq;
-                self.seq += 1;
-                ev
-            })
-            .collect();
+        for e in o.events {
+            let mut ev = Event::new(k, t, Role::Agent, e.kind, e.level, &e.message)
+                .vehicle(self.me)
+                .value(e.value);
+            if let Some(c) = e.channel {
+                ev = ev.channel(c as u32);
+            }
+            events.push(self.event(ev));
+        }
         let assignment = o.assignment.as_ref().map(|a| Box::new(to_bus(k, a)));
         (out, events, assignment)
     }
+}
+
+impl Agent {
+    /// What a car whose law failed answers: motors off, health 0, no slot, the last reference.
+    fn switched_off(&self) -> control::Output {
+        control::Output {
+            tau: [0.0; 2],
+            motors_on: false,
+            health: 0.0,
+            fault_estimate: [0.0; 2],
+            slot: -1,
+            reference: self.last_reference,
+            ..Default::default()
+        }
+    }
+}
+
+/// The first number of `o` that is not finite, named (`tau[0] = NaN`); `n_diag` of `diag` count.
+fn non_finite(o: &control::Output, n_diag: usize) -> Option<String> {
+    let fields: [(&str, &[f64]); 5] = [
+        ("tau", &o.tau),
+        ("health", std::slice::from_ref(&o.health)),
+        ("fault_estimate", &o.fault_estimate),
+        ("reference", &o.reference),
+        ("diag", &o.diag[..n_diag.min(MAX_DIAG)]),
+    ];
+    fields.iter().find_map(|(name, values)| {
+        values
+            .iter()
+            .position(|v| !v.is_finite())
+            .map(|i| match name {
+                &"health" => format!("health = {}", values[i]),
+                _ => format!("{name}[{i}] = {}", values[i]),
+            })
+    })
 }
 
 /// What the leader agent broadcast at tick k − 1, computed as it computes it: a pure function of

@@ -50,7 +50,7 @@ fn bundled() -> &'static [(String, Scenario)] {
             v.iter().map(|(_, s)| s.control.law.as_str()).collect();
         assert_eq!(
             laws.len(),
-            control::KNOWN_LAWS.len(),
+            control::registry::all().count(),
             "some law has no bundled scenario: {laws:?}"
         );
         v
@@ -392,7 +392,7 @@ fn every_non_finite_gain_is_refused_by_name() {
 fn every_gain_of_every_law_refuses_non_finite_values() {
     let mut tried = 0;
     let mut failures = Vec::new();
-    for law in control::KNOWN_LAWS {
+    for law in control::registry::names() {
         let (name, s) = bundled()
             .iter()
             .find(|(_, s)| s.control.law == *law)

@@ -1,7 +1,7 @@
 //! `fleet compare-ch5` (hidden): chapter 5's case under four laws, and the study of the adaptive
 //! gain's settings, printed as markdown (`docs/aftcc.md`).
 //!
-//! Every run is [`fleet::inprocess::simulate`] of the bundled `ch5-figure8` (the same code as the
+//! Every run is [`crate::inprocess::simulate`] of the bundled `ch5-figure8` (the same code as the
 //! processes, in one process) with one thing changed; the same seeds for every row.
 //!
 //! 1. **Comparison**: AFTCC as the scenario sets it; the same with `--baseline` (a constant
@@ -24,7 +24,7 @@
 
 use plant::Scenario;
 
-use fleet::inprocess;
+use crate::inprocess;
 
 use crate::bundled;
 
@@ -213,7 +213,7 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         ),
     ];
     let itsm = agents::control::ftcc_itsm::NAME;
-    let itsm_known = agents::control::KNOWN_LAWS.contains(&itsm);
+    let itsm_known = agents::control::registry::find(itsm).is_some();
     rows.push((
         "ITSM (ch. 4, `ftcc_itsm`, ϑ̄ = [0.7, 0.1] N)",
         if itsm_known {

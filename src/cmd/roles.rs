@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use plant::Scenario;
 
-use crate::orphans::LastOut;
+use plant::bus::LastOut;
 
 /// Flags every role takes.
 #[derive(clap::Args, Debug)]

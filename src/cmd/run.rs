@@ -1,7 +1,7 @@
 //! `fleet run [SCENARIO]`: run a scenario as real processes, write the Foxglove layout beside its
 //! log, and print its report (a table, or `--json`), its `[expect]` verdict and the log's path.
 //! With `--live` the run is served to Foxglove as it goes (`recorder::live`); on a terminal it
-//! shows a progress bar (`fleet::progress`).
+//! shows a progress bar (`crate::progress`).
 
 use std::path::PathBuf;
 
@@ -61,7 +61,7 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         quiet: false,
         log_mode: a.log_mode,
         live: a.live,
-        progress: fleet::progress::wanted_here(a.json),
+        progress: crate::progress::wanted_here(a.json),
     };
     if let Some(addr) = a.live {
         eprintln!(

@@ -1,6 +1,6 @@
 //! `fleet sweep-ch4` (hidden): chapter 4's fading sweep, printed as markdown (`docs/ftcc-sweep.md`).
 //!
-//! Every run is [`fleet::inprocess::simulate`] of a bundled chapter 4 scenario (the same code as
+//! Every run is [`crate::inprocess::simulate`] of a bundled chapter 4 scenario (the same code as
 //! the processes, in one process) with one thing changed, and the number is the RMS position
 //! error of each follower from a fixed time to the end, averaged over seeds 1…`--seeds`:
 //!
@@ -15,7 +15,7 @@
 use plant::Scenario;
 use plant::scenario::Path2;
 
-use fleet::inprocess;
+use crate::inprocess;
 
 use crate::bundled;
 

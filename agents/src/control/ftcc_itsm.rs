@@ -36,11 +36,26 @@ use plant::scenario::{Control, FaultKind};
 
 use super::consensus::{self, Consensus, ConsensusGains, sat, sig2};
 use super::gains::{self, GainKey, Lipschitz, Range, Reader};
-use super::{Input, Law, Output};
+use super::{Input, InternalsPlot, Law, LawSpec, Output};
 use crate::error::GainsError;
+use crate::error::LawError;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_itsm";
+
+/// `ftcc_itsm` in the registry.
+pub const LAW: LawSpec = LawSpec {
+    name: NAME,
+    summary: "ch. 4: integral terminal sliding-mode FTCC under fading and actuator faults",
+    build: |s, me| Ok(Box::new(FtccItsm::new(s, me)?)),
+    validate: |s| Ok(Gains::from_control(&s.control)?.warnings(s)),
+    gain_keys: Gains::keys,
+    diagnostics: DIAGNOSTICS,
+    plots: &[InternalsPlot::new(
+        "FTCC integral terminal sliding surfaces s (eq. 4.33)",
+        &[("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
+    )],
+};
 
 diagnostics! {
     /// What [`FtccItsm`] logs each tick ([`Output::diag`], in this order).
@@ -368,8 +383,9 @@ impl FtccItsm {
     }
 }
 
-impl Law for FtccItsm {
-    fn step(&mut self, input: &Input) -> Output {
+impl FtccItsm {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         let g = &self.gains;
         let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let (k1, k2, k3, k4) = (
@@ -455,13 +471,19 @@ impl Law for FtccItsm {
         out.diag = diag.to_wire();
         out
     }
+}
+
+impl Law for FtccItsm {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
+    }
 
     fn reset(&mut self) {
         self.consensus.reset();
         self.integral = Channels::zeros();
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }

@@ -30,11 +30,26 @@ use plant::scenario::Control;
 
 use super::consensus::{self, Consensus, ConsensusGains, sat};
 use super::gains::{self, GainKey, Lipschitz, Range, Reader};
-use super::{Input, Law, Output};
+use super::{Input, InternalsPlot, Law, LawSpec, Output};
 use crate::error::GainsError;
+use crate::error::LawError;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "ftcc_smc";
+
+/// `ftcc_smc` in the registry.
+pub const LAW: LawSpec = LawSpec {
+    name: NAME,
+    summary: "ch. 4: sliding-mode FTCC under multiplicative fading",
+    build: |s, me| Ok(Box::new(FtccSmc::new(s, me)?)),
+    validate: |s| Ok(Gains::from_control(&s.control)?.warnings(s)),
+    gain_keys: Gains::keys,
+    diagnostics: DIAGNOSTICS,
+    plots: &[InternalsPlot::new(
+        "FTCC sliding surfaces s = e2 + C e1",
+        &[("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
+    )],
+};
 
 diagnostics! {
     /// What [`FtccSmc`] logs each tick ([`Output::diag`], in this order).
@@ -232,8 +247,9 @@ impl FtccSmc {
     }
 }
 
-impl Law for FtccSmc {
-    fn step(&mut self, input: &Input) -> Output {
+impl FtccSmc {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         let g = &self.gains;
         let e = self.consensus.errors(input, g.consensus.compensate_fading);
         let c = Channels::new(g.c[0], g.c[1]);
@@ -291,12 +307,18 @@ impl Law for FtccSmc {
         out.diag = diag.to_wire();
         out
     }
+}
+
+impl Law for FtccSmc {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
+    }
 
     fn reset(&mut self) {
         self.consensus.reset();
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }

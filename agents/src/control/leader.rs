@@ -7,6 +7,7 @@ use plant::bus::Broadcast;
 use plant::scenario::Path2;
 
 use super::{Input, Law, Output};
+use crate::error::LawError;
 use plant::scenario::path::{PathState, evaluate};
 
 /// [`Law::name`] of the virtual leader.
@@ -77,8 +78,9 @@ impl VirtualLeader {
     }
 }
 
-impl Law for VirtualLeader {
-    fn step(&mut self, input: &Input) -> Output {
+impl VirtualLeader {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         let s = evaluate(&self.path, input.t);
         Output {
             tau: [0.0; 2],
@@ -100,10 +102,16 @@ impl Law for VirtualLeader {
             ..Default::default()
         }
     }
+}
+
+impl Law for VirtualLeader {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
+    }
 
     fn reset(&mut self) {}
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }
@@ -150,7 +158,7 @@ mod tests {
             leader: None,
             neighbours: &[],
         };
-        let out = law.step(&input);
+        let out = law.step(&input).unwrap();
         let b = law.broadcast(1.5);
         assert_eq!(out.reference, [b.x, b.y, b.phi]);
         assert_eq!(out.tau, [0.0; 2]);

@@ -30,10 +30,10 @@ use std::f64::consts::FRAC_PI_2;
 
 use plant::Scenario;
 use plant::bus::{Broadcast, EventKind, LEADER, Level, MAX_DIAG, Measured, VehicleId};
-use plant::scenario::LeaderKind;
+use plant::scenario::{Control, LeaderKind};
 
 use crate::assignment::Assignment;
-use crate::error::GainsError;
+use crate::error::{GainsError, LawError};
 
 #[macro_use]
 mod diag;
@@ -47,16 +47,21 @@ pub mod ftcc_itsm;
 pub mod ftcc_smc;
 pub mod gains;
 pub mod leader;
+pub mod registry;
 #[cfg(test)]
 pub(crate) mod testkit;
 
-/// The laws [`build`] knows, by their `control.law` name.
-pub const KNOWN_LAWS: &[&str] = &[
-    formation::NAME,
-    dftfc::NAME,
-    ftcc_smc::NAME,
-    ftcc_itsm::NAME,
-    aftcc::NAME,
+pub use registry::{InternalsPlot, LawSpec};
+
+/// The registry's laws, the thesis': one entry per law, each defined in its own file. Adding a
+/// law is a file (with its `LawSpec`), its `mod` line above and its entry here; a binary built on
+/// the `fleet` crate adds its own without touching this list ([`registry::register`]).
+pub const LAWS: &[&LawSpec] = &[
+    &formation::LAW,
+    &dftfc::LAW,
+    &ftcc_smc::LAW,
+    &ftcc_itsm::LAW,
+    &aftcc::LAW,
 ];
 
 /// One vehicle this car hears: the leader, or a follower neighbour.
@@ -139,17 +144,27 @@ pub trait Law: Send {
     /// One control tick: from what the car measures and hears, the command and the broadcast
     /// fields. Takes `&mut self` because laws keep state between ticks (integrals, observers,
     /// what was last heard).
-    fn step(&mut self, input: &Input) -> Output;
+    ///
+    /// An error is a law that cannot go on (a Python law that raised): the agent switches its
+    /// car's motors off from this tick and the others exclude it (`crate::runtime`).
+    fn step(&mut self, input: &Input) -> Result<Output, LawError>;
     /// Forget all state, as at t = 0.
     fn reset(&mut self);
-    /// The law's name, as in `control.law` (the leader's is `"leader"`); keys
-    /// [`diagnostic_names`].
-    fn name(&self) -> &'static str;
+    /// The law's name, as in `control.law` (the leader's is `"leader"`).
+    fn name(&self) -> &str;
+    /// The names of `Output::diag[0..n]`; the registry's for a law it has.
+    fn diagnostic_names(&self) -> Vec<String> {
+        diagnostic_names(self.name())
+            .iter()
+            .map(|n| n.to_string())
+            .collect()
+    }
 }
 
 /// The law vehicle `me` runs in `scenario`: the virtual leader for id 0 (or, for a `car` leader,
-/// the `formation` law with a zero offset tracking the path itself), `control.law` for a
-/// follower.
+/// the `formation` law with a zero offset tracking the path itself), its own `[control]` for a
+/// follower ([`Scenario::control_of`]) from the registry. A Python law is refused
+/// ([`GainsError::Python`]): its own process builds it.
 pub fn build(scenario: &Scenario, me: VehicleId) -> Result<Box<dyn Law>, GainsError> {
     if me == LEADER {
         return match scenario.leader.kind {
@@ -159,63 +174,62 @@ pub fn build(scenario: &Scenario, me: VehicleId) -> Result<Box<dyn Law>, GainsEr
             LeaderKind::Car => Ok(Box::new(formation::Formation::new(scenario, me)?)),
         };
     }
-    match scenario.control.law.as_str() {
-        formation::NAME => Ok(Box::new(formation::Formation::new(scenario, me)?)),
-        ftcc_smc::NAME => Ok(Box::new(ftcc_smc::FtccSmc::new(scenario, me)?)),
-        ftcc_itsm::NAME => Ok(Box::new(ftcc_itsm::FtccItsm::new(scenario, me)?)),
-        dftfc::NAME => Ok(Box::new(dftfc::Dftfc::new(scenario, me)?)),
-        aftcc::NAME => Ok(Box::new(aftcc::Aftcc::new(scenario, me)?)),
-        other => Err(unknown_law(other)),
+    let mine = scenario.for_vehicle(me);
+    let law = mine.control.law.as_str();
+    if registry::python_law(law).is_some() {
+        return Err(GainsError::Python { law: law.into() });
     }
+    let spec = registry::find(law).ok_or_else(|| unknown_law(law))?;
+    (spec.build)(&mine, me)
 }
 
-/// Names of `Output::diag[0..n]` for the law called `law` (a `Law::name()`); empty for an
-/// unknown one. The recorder uses them as JSON field names.
+/// Names of `Output::diag[0..n]` for the law called `law` (a `Law::name()`); empty for a law
+/// the registry does not have. The recorder uses them as JSON field names.
 pub fn diagnostic_names(law: &str) -> &'static [&'static str] {
-    match law {
-        formation::NAME => formation::DIAGNOSTICS,
-        ftcc_smc::NAME => ftcc_smc::DIAGNOSTICS,
-        ftcc_itsm::NAME => ftcc_itsm::DIAGNOSTICS,
-        dftfc::NAME => dftfc::DIAGNOSTICS,
-        aftcc::NAME => aftcc::DIAGNOSTICS,
-        leader::NAME => leader::DIAGNOSTICS,
-        _ => &[],
+    if law == leader::NAME {
+        return leader::DIAGNOSTICS;
     }
+    registry::find(law).map_or(&[], |l| l.diagnostics)
 }
 
 /// Every key of `[control.gains]` the law called `law` reads, with its default, in the order it
-/// reads them (for `dftfc`: its own, then Stage 1's); empty for an unknown law.
+/// reads them (for `dftfc`: its own, then Stage 1's); empty for a law the registry lacks.
 pub fn gain_keys(law: &str) -> Vec<gains::GainKey> {
-    match law {
-        formation::NAME => formation::Gains::keys(),
-        dftfc::NAME => dftfc::Gains::keys(),
-        ftcc_smc::NAME => ftcc_smc::Gains::keys(),
-        ftcc_itsm::NAME => ftcc_itsm::Gains::keys(),
-        aftcc::NAME => aftcc::Gains::keys(),
-        _ => Vec::new(),
-    }
+    registry::find(law).map_or_else(Vec::new, |l| (l.gain_keys)())
 }
 
-/// Checks `[control]` of `scenario` before anything runs: the law exists, its gains parse with
-/// no unknown key and lie in range. Returns warnings about gains that are legal but doubtful
-/// (a loop too fast for the control period, avoidance active inside the formation, …).
+/// Checks the `[control]` of every follower of `scenario` before anything runs — the team's, and
+/// each `[[vehicle_law]]`'s: the law exists, its gains parse with no unknown key and lie in
+/// range. Returns warnings about gains that are legal but doubtful (a loop too fast for the
+/// control period, avoidance active inside the formation, …). Python laws are left to their
+/// interpreter (the launcher asks it); only their name is checked here.
 pub fn validate(scenario: &Scenario) -> Result<Vec<String>, GainsError> {
-    match scenario.control.law.as_str() {
-        formation::NAME => {
-            let gains = formation::Gains::from_control(&scenario.control)?;
-            Ok(gains.warnings(scenario))
+    let mut warnings: Vec<String> = Vec::new();
+    let mut seen: Vec<Control> = Vec::new();
+    for f in &scenario.followers {
+        let control = scenario.control_of(f.id);
+        if seen.contains(&control) {
+            continue;
         }
-        dftfc::NAME => {
-            let (gains, stage1) = dftfc::Gains::from_control(&scenario.control)?;
-            Ok(gains.warnings(&stage1, scenario))
+        seen.push(control.clone());
+        let law = control.law.as_str();
+        if registry::python_law(law).is_some() {
+            continue;
         }
-        ftcc_smc::NAME => Ok(ftcc_smc::Gains::from_control(&scenario.control)?.warnings(scenario)),
-        ftcc_itsm::NAME => {
-            Ok(ftcc_itsm::Gains::from_control(&scenario.control)?.warnings(scenario))
+        let spec = registry::find(law).ok_or_else(|| unknown_law(law))?;
+        let own = scenario.vehicle_law.iter().any(|v| v.vehicle == f.id);
+        for w in (spec.validate)(&scenario.for_vehicle(f.id))? {
+            let w = if own {
+                format!("vehicle {} ({law}): {w}", f.id)
+            } else {
+                w
+            };
+            if !warnings.contains(&w) {
+                warnings.push(w);
+            }
         }
-        aftcc::NAME => Ok(aftcc::Gains::from_control(&scenario.control)?.warnings(scenario)),
-        other => Err(unknown_law(other)),
     }
+    Ok(warnings)
 }
 
 /// What a follower broadcasts about itself at tick k: its measured state, world velocity
@@ -260,7 +274,7 @@ pub(crate) fn require_follower(
 fn unknown_law(law: &str) -> GainsError {
     GainsError::UnknownLaw {
         law: law.into(),
-        known: KNOWN_LAWS,
+        known: registry::names(),
     }
 }
 
@@ -348,7 +362,7 @@ mod tests {
             err,
             GainsError::UnknownLaw {
                 law: "dftfc_v9".into(),
-                known: KNOWN_LAWS
+                known: registry::names()
             }
         );
         let text = err.to_string();

@@ -113,7 +113,7 @@ pub fn run_follower(
             leader: Some(&leader),
             neighbours: &[],
         };
-        let out = law.step(&input);
+        let out = law.step(&input).unwrap();
         assert!(
             out.tau.iter().all(|x| x.is_finite()),
             "non-finite torque at t = {t}"

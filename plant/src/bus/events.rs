@@ -82,6 +82,9 @@ pub enum EventKind {
     Warning = 12,
     /// The fault estimate fell back below the threshold.
     Recovered = 13,
+    /// A vehicle's law failed (raised, or returned a non-finite number or a malformed output):
+    /// its motors are off and it is excluded from then on.
+    LawFailed = 14,
     /// Unknown value on the wire.
     Unknown = 255,
 }
@@ -105,6 +108,7 @@ impl EventKind {
             FadingOnset,
             Warning,
             Recovered,
+            LawFailed,
         ]
         .into_iter()
         .find(|k| *k as u32 == v)
@@ -128,6 +132,7 @@ impl EventKind {
             FadingOnset => "fading_onset",
             Warning => "warning",
             Recovered => "recovered",
+            LawFailed => "law_failed",
             Unknown => "unknown",
         }
     }

@@ -42,6 +42,7 @@ mod channel_to_agent;
 mod crash;
 mod doorbell;
 mod events;
+mod last_out;
 mod liveness;
 mod names;
 mod open;
@@ -57,6 +58,7 @@ pub use channel_to_agent::LinkSample;
 pub use crash::{CrashSchedule, die};
 pub use doorbell::{Bell, Doorbells};
 pub use events::{Event, EventKind, Level, Role};
+pub use last_out::{LAUNCHER_ENV, LastOut, run_dir};
 pub use names::{agent_node, parse_vehicle, vehicle_name};
 pub use open::{
     ASSIGNMENT_BUFFER, Bus, BusError, DELIVERED_BUFFER, Ipc, Ports, RECORDER_BUFFER,
@@ -92,4 +94,20 @@ pub struct TickHeader {
     pub tick: u64,
     /// t_k = k T_c, simulation time, s.
     pub t: f64,
+}
+
+/// What the processes of a run must agree on to share a bus: this build's version and the size
+/// of every message it exchanges. A process built apart from the launcher (the Python module,
+/// `python -m fleet`) shows it, and the launcher refuses one that differs, naming both.
+pub fn wire() -> String {
+    use std::mem::size_of;
+    format!(
+        "fleet {} (iceoryx2 0.10.0; Measured {}, AgentOutput {}, LinkSample {}, Event {}, Assignment {})",
+        env!("CARGO_PKG_VERSION"),
+        size_of::<Measured>(),
+        size_of::<AgentOutput>(),
+        size_of::<LinkSample>(),
+        size_of::<Event>(),
+        size_of::<Assignment>(),
+    )
 }

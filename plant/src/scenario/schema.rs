@@ -53,6 +53,9 @@ pub struct Scenario {
     /// The control law every follower runs, with its gains.
     #[serde(default)]
     pub control: Control,
+    /// Followers that run a law other than the team's (`[[vehicle_law]]`): a mixed team.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vehicle_law: Vec<VehicleLaw>,
     /// Formation patterns for smaller teams (after exclusions): listed per team size
     /// (`[[formation]]`) or generated for any size (`[formation]`, see [`Formation`]).
     #[serde(default)]
@@ -237,6 +240,21 @@ pub struct Control {
     pub baseline: bool,
 }
 
+/// One follower's own law (`[[vehicle_law]]`), in place of `control.law` for that car.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleLaw {
+    /// Which follower (1…N).
+    pub vehicle: VehicleId,
+    /// Its law, named as `control.law` names one: a law of the registry (`dftfc`, …) or a
+    /// Python class (`python:PATH:CLASS`).
+    pub law: String,
+    /// Its gains. None: `[control.gains]` when `law` is the team's law, else the law's defaults
+    /// (the team's gains belong to the team's law, and another law would refuse their keys).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gains: Option<toml::Table>,
+}
+
 fn default_law() -> String {
     "formation".into()
 }
@@ -325,6 +343,35 @@ impl Scenario {
     /// The follower with this id.
     pub fn follower(&self, id: VehicleId) -> Option<&Follower> {
         self.followers.iter().find(|f| f.id == id)
+    }
+
+    /// The `[control]` follower `id` runs: the team's, or its `[[vehicle_law]]` with that
+    /// entry's gains (see [`VehicleLaw::gains`]). `baseline` is the team's either way.
+    pub fn control_of(&self, id: VehicleId) -> Control {
+        match self.vehicle_law.iter().find(|v| v.vehicle == id) {
+            None => self.control.clone(),
+            Some(v) => Control {
+                law: v.law.clone(),
+                gains: match &v.gains {
+                    Some(g) => g.clone(),
+                    None if v.law == self.control.law => self.control.gains.clone(),
+                    None => toml::Table::new(),
+                },
+                baseline: self.control.baseline,
+            },
+        }
+    }
+
+    /// The scenario as follower `id`'s law sees it: its own `[control]` in place of the team's
+    /// ([`Scenario::control_of`]), so that a law reads its gains from `control` alone.
+    pub fn for_vehicle(&self, id: VehicleId) -> std::borrow::Cow<'_, Scenario> {
+        if self.vehicle_law.iter().any(|v| v.vehicle == id) {
+            let mut s = self.clone();
+            s.control = self.control_of(id);
+            std::borrow::Cow::Owned(s)
+        } else {
+            std::borrow::Cow::Borrowed(self)
+        }
     }
 
     /// Total ticks of the run.

@@ -25,6 +25,7 @@ impl Scenario {
         c.graph()?;
         c.faults()?;
         c.crashes()?;
+        c.vehicle_laws()?;
         c.disturbances()?;
         c.fading()?;
         c.formation()?;
@@ -327,6 +328,33 @@ impl<'a> Check<'a> {
 
     /// `[[crashes]]`: a known process, an existing vehicle for agents and none for the others,
     /// a time within the run, each process at most once.
+    fn vehicle_laws(&self) -> Result<(), ScenarioError> {
+        let s = self.s;
+        let mut seen = BTreeSet::new();
+        for (k, v) in s.vehicle_law.iter().enumerate() {
+            if v.vehicle == LEADER || s.follower(v.vehicle).is_none() {
+                return Err(self.bad(
+                    format!("vehicle_law[{k}].vehicle"),
+                    format!(
+                        "no follower {}: the followers are 1…{} (the leader runs its path, not a law)",
+                        v.vehicle,
+                        s.n_followers()
+                    ),
+                ));
+            }
+            if !seen.insert(v.vehicle) {
+                return Err(self.bad(
+                    format!("vehicle_law[{k}].vehicle"),
+                    format!("vehicle {} is given a law twice", v.vehicle),
+                ));
+            }
+            if v.law.trim().is_empty() {
+                return Err(self.bad(format!("vehicle_law[{k}].law"), "names no law".into()));
+            }
+        }
+        Ok(())
+    }
+
     fn crashes(&self) -> Result<(), ScenarioError> {
         let s = self.s;
         let ids = s.vehicle_ids();

@@ -7,7 +7,7 @@
 //!    plant's own clock of the longer run (`plant::process::Timing`): its mean tick rate, and
 //!    the 10th percentile of its 1000-tick windows, i.e. the pace the fleet sustains 90 % of the
 //!    time.
-//! 2. **in-process**: the same simulation with every law called directly ([`fleet::inprocess`]):
+//! 2. **in-process**: the same simulation with every law called directly ([`crate::inprocess`]):
 //!    the price of the numerics alone; and the same again writing the log through
 //!    `recorder::LogWriter` on one thread, the recorder's own cost per tick.
 //! 3. **Unix sockets**: the same lock-step over plain blocking Unix stream sockets, two ways,
@@ -322,7 +322,7 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
         };
 
         let t0 = Instant::now();
-        fleet::inprocess::simulate(short, |_| {})?;
+        crate::inprocess::simulate(short, |_| {})?;
         let inproc = short.ticks() as f64 / t0.elapsed().as_secs_f64();
         let log = inprocess_with_log(short, &dir.join("inprocess.mcap"))?;
 
@@ -396,7 +396,7 @@ fn inprocess_with_log(s: &Scenario, out: &Path) -> Result<LogCost> {
     let mut w = recorder::LogWriter::create(out, s, &crate::laws::of(s))?;
     let mut failed = None;
     let t0 = Instant::now();
-    fleet::inprocess::simulate(s, |v| {
+    crate::inprocess::simulate(s, |v| {
         if failed.is_some() {
             return;
         }

@@ -46,12 +46,33 @@ use plant::scenario::Control;
 
 use super::consensus::{self, Consensus, ConsensusGains, Fold};
 use super::gains::{self, GainKey, Range, Reader};
-use super::{Input, Law, Neighbour, Output};
+use super::{Input, InternalsPlot, Law, LawSpec, Neighbour, Output};
 use crate::error::GainsError;
+use crate::error::LawError;
 use plant::scenario::path::wrap_angle;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "aftcc";
+
+/// `aftcc` in the registry.
+pub const LAW: LawSpec = LawSpec {
+    name: NAME,
+    summary: "ch. 5: adaptive non-singular fast terminal sliding-mode FTCC under fading, faults and disturbances",
+    build: |s, me| Ok(Box::new(Aftcc::new(s, me)?)),
+    validate: |s| Ok(Gains::from_control(&s.control)?.warnings(s)),
+    gain_keys: Gains::keys,
+    diagnostics: DIAGNOSTICS,
+    plots: &[
+        InternalsPlot::new(
+            "AFTCC sliding surfaces s (eq. 5.13)",
+            &[("diag.s_v", "s drive"), ("diag.s_w", "s steering")],
+        ),
+        InternalsPlot::new(
+            "AFTCC adaptive gains σ (eq. 5.17)",
+            &[("diag.sigma_v", "σ drive"), ("diag.sigma_w", "σ steering")],
+        ),
+    ],
+};
 
 diagnostics! {
     /// What [`Aftcc`] logs each tick ([`Output::diag`], in this order). Channel `_v` is the
@@ -479,8 +500,9 @@ impl Aftcc {
     }
 }
 
-impl Law for Aftcc {
-    fn step(&mut self, input: &Input) -> Output {
+impl Aftcc {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         let neighbours = self.filtered(input);
         let heard = Input {
             neighbours: &neighbours,
@@ -558,6 +580,12 @@ impl Law for Aftcc {
         out.diag = diag.to_wire();
         out
     }
+}
+
+impl Law for Aftcc {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
+    }
 
     fn reset(&mut self) {
         self.consensus.reset();
@@ -569,7 +597,7 @@ impl Law for Aftcc {
         });
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }

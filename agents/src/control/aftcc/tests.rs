@@ -99,15 +99,17 @@ fn surface_and_law_are_finite_at_zero() {
     let (t, offset) = (2.0, [0.0, 0.5]);
     let meas = on_slot(&s, offset, t);
     let lead = leader();
-    let out = law.step(&Input {
-        t,
-        dt: 0.001,
-        me: 1,
-        offset,
-        meas,
-        leader: Some(&lead),
-        neighbours: &[],
-    });
+    let out = law
+        .step(&Input {
+            t,
+            dt: 0.001,
+            me: 1,
+            offset,
+            meas,
+            leader: Some(&lead),
+            neighbours: &[],
+        })
+        .unwrap();
     let slot = slot_state(&s.leader.path, offset, OffsetFrame::World, s.vehicle.l, t);
     let want = computed_torque(&s.vehicle, &meas, &slot.omega_dot);
     assert!(out.tau.iter().all(|x| x.is_finite()));
@@ -250,8 +252,8 @@ fn baseline_gain_is_constant_and_the_adaptive_one_moves() {
         Channels::from(Gains::default().sigma_baseline)
     );
     for _ in 0..2000 {
-        adaptive.step(&input);
-        constant.step(&input);
+        adaptive.step(&input).unwrap();
+        constant.step(&input).unwrap();
     }
     assert_eq!(
         constant.sigma(),

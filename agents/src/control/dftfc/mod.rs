@@ -48,9 +48,10 @@ use plant::bus::{Broadcast, EventKind, LEADER, Level, Measured, VehicleId};
 use plant::scenario::{LeaderKind, Path2};
 
 use super::formation::{self, Formation};
-use super::{Input, Law, LawEvent, Neighbour, Output};
+use super::{Input, InternalsPlot, Law, LawEvent, LawSpec, Neighbour, Output};
 use crate::assignment::{self, Assignment};
 use crate::error::GainsError;
+use crate::error::LawError;
 use crate::observer::hosm::{self, Estimate, Hosm};
 use diagnosis::{Algorithm31, Diagnosis};
 use plant::scenario::path::evaluate;
@@ -66,6 +67,26 @@ pub use super_twisting::SuperTwisting;
 
 /// `control.law` name of this law.
 pub const NAME: &str = "dftfc";
+
+/// `dftfc` in the registry.
+pub const LAW: LawSpec = LawSpec {
+    name: NAME,
+    summary: "ch. 3 Stages 1 + 2: HOSM observer, super-twisting accommodation, severity, exclusion and re-assignment",
+    build: |s, me| Ok(Box::new(Dftfc::new(s, me)?)),
+    validate: |s| {
+        let (gains, stage1) = Gains::from_control(&s.control)?;
+        Ok(gains.warnings(&stage1, s))
+    },
+    gain_keys: Gains::keys,
+    diagnostics: DIAGNOSTICS,
+    plots: &[
+        InternalsPlot::new(
+            "DFTFC health (1 healthy, 0 excluded)",
+            &[("health", "health")],
+        ),
+        InternalsPlot::new("DFTFC residual r (eq. 3.23)", &[("diag.residual", "r")]),
+    ],
+};
 
 diagnostics! {
     /// What [`Dftfc`] logs each tick ([`Output::diag`], in this order).
@@ -582,8 +603,9 @@ impl Dftfc {
     }
 }
 
-impl Law for Dftfc {
-    fn step(&mut self, input: &Input) -> Output {
+impl Dftfc {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         if self.baseline {
             return self.baseline_step(input);
         }
@@ -649,12 +671,18 @@ impl Law for Dftfc {
             assignment: solved,
         }
     }
+}
+
+impl Law for Dftfc {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
+    }
 
     fn reset(&mut self) {
         self.reset_with(self.period);
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }

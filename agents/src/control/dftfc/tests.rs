@@ -199,26 +199,30 @@ fn every_healthy_car_reaches_the_same_assignment() {
         let offset = s.follower(me).unwrap().offset;
         // Tick 0: everyone healthy. Tick 1: vehicle 3 broadcast health 0 at tick 0.
         let healthy = nb(1.0);
-        let out = law.step(&Input {
-            t: 0.0,
-            dt: 0.001,
-            me,
-            offset,
-            meas,
-            leader: Some(&leader),
-            neighbours: &healthy,
-        });
+        let out = law
+            .step(&Input {
+                t: 0.0,
+                dt: 0.001,
+                me,
+                offset,
+                meas,
+                leader: Some(&leader),
+                neighbours: &healthy,
+            })
+            .unwrap();
         assert!(out.assignment.is_none());
         let excluded = nb(0.0);
-        let out = law.step(&Input {
-            t: 0.001,
-            dt: 0.001,
-            me,
-            offset,
-            meas,
-            leader: Some(&leader),
-            neighbours: &excluded,
-        });
+        let out = law
+            .step(&Input {
+                t: 0.001,
+                dt: 0.001,
+                me,
+                offset,
+                meas,
+                leader: Some(&leader),
+                neighbours: &excluded,
+            })
+            .unwrap();
         let a = out.assignment.clone().expect("re-assigned");
         assert_eq!(a.vehicles, vec![1, 2, 4]);
         assert_eq!(a.offsets, s.formation.listed()[0].slots);
@@ -274,7 +278,7 @@ fn baseline_is_stage_1_alone() {
         leader: None,
         neighbours: &[],
     };
-    let (a, b) = (law.step(&input), stage1.step(&input));
+    let (a, b) = (law.step(&input).unwrap(), stage1.step(&input).unwrap());
     assert_eq!(
         (a.tau, a.reference, a.health),
         (b.tau, b.reference, b.health)

@@ -50,12 +50,27 @@ use plant::scenario::{Control, LeaderKind, Path2};
 use super::channels::Channels;
 use super::consensus;
 use super::gains::{self, GainKey, Range, Reader};
-use super::{Input, Law, LawEvent, Neighbour, Output};
+use super::{Input, InternalsPlot, Law, LawEvent, LawSpec, Neighbour, Output};
 use crate::error::GainsError;
+use crate::error::LawError;
 use plant::scenario::path::{evaluate, heading_of, wrap_angle};
 
 /// `control.law` name of this law.
 pub const NAME: &str = "formation";
+
+/// `formation` in the registry.
+pub const LAW: LawSpec = LawSpec {
+    name: NAME,
+    summary: "ch. 3 Stage 1: consensus around the virtual vehicle, collision avoidance, computed-torque velocity loop (no fault tolerance)",
+    build: |s, me| Ok(Box::new(Formation::new(s, me)?)),
+    validate: |s| Ok(Gains::from_control(&s.control)?.warnings(s)),
+    gain_keys: Gains::keys,
+    diagnostics: DIAGNOSTICS,
+    plots: &[InternalsPlot::new(
+        "Consensus error c [m]",
+        &[("diag.cons_along", "along"), ("diag.cons_cross", "across")],
+    )],
+};
 
 diagnostics! {
     /// What [`Formation`] logs each tick ([`Output::diag`], in this order).
@@ -672,9 +687,16 @@ impl Formation {
     }
 }
 
-impl Law for Formation {
-    fn step(&mut self, input: &Input) -> Output {
+impl Formation {
+    /// One tick of the law (it cannot fail: [`Law::step`] is this, `Ok`).
+    pub fn step_output(&mut self, input: &Input) -> Output {
         self.step_with_diagnostics(input).0
+    }
+}
+
+impl Law for Formation {
+    fn step(&mut self, input: &Input) -> Result<Output, LawError> {
+        Ok(self.step_output(input))
     }
 
     fn reset(&mut self) {
@@ -682,7 +704,7 @@ impl Law for Formation {
         self.avoiding = false;
     }
 
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         NAME
     }
 }

@@ -424,7 +424,9 @@ fn on_its_slot_the_law_holds_the_slot() {
         fresh: true,
         offset: [0.0; 2],
     };
-    let out = law.step(&input(t, [0.0, 0.5], meas, Some(&lead), &[]));
+    let out = law
+        .step(&input(t, [0.0, 0.5], meas, Some(&lead), &[]))
+        .unwrap();
     let dg = |name: &str| out.diag[DIAGNOSTICS.iter().position(|n| *n == name).unwrap()];
     assert_relative_eq!(out.reference[0], x, epsilon = 1e-6);
     assert_relative_eq!(out.reference[1], y, epsilon = 1e-6);
@@ -479,7 +481,7 @@ fn look_ahead_map_inverts_b_v() {
             v: 1.0,
             ..Default::default()
         };
-        let out = law.step(&input(1.0, [0.0, 0.5], meas, None, &[]));
+        let out = law.step(&input(1.0, [0.0, 0.5], meas, None, &[])).unwrap();
         let dg = |name: &str| out.diag[DIAGNOSTICS.iter().position(|n| *n == name).unwrap()];
         let (v, phidot) = (dg("v_d"), dg("phidot_d"));
         if v <= law.gains().v_min || v >= law.gains().v_max {
@@ -548,7 +550,9 @@ fn consensus_term_includes_the_leader() {
         fresh: true,
         offset: [0.0, -0.5],
     }];
-    let out = law.step(&input(t, [0.0, 0.5], me, Some(&lead), &nb));
+    let out = law
+        .step(&input(t, [0.0, 0.5], me, Some(&lead), &nb))
+        .unwrap();
     let dg = |name: &str| out.diag[DIAGNOSTICS.iter().position(|n| *n == name).unwrap()];
     // p̃_me = 0.03, p̃_nb = −0.05 (along x, the slot heading); c = 0.03 + (0.03 + 0.05).
     assert_relative_eq!(dg("cons_along"), 0.03 + 0.08, epsilon = 1e-12);
@@ -559,12 +563,16 @@ fn consensus_term_includes_the_leader() {
     let st = &mut faded[0].state;
     (st.x, st.y, st.phi, st.v) = (0.45 * st.x, 0.45 * st.y, 0.45 * st.phi, 0.45 * st.v);
     faded[0].delta_mean = 0.45;
-    let out = law.step(&input(t, [0.0, 0.5], me, Some(&lead), &faded));
+    let out = law
+        .step(&input(t, [0.0, 0.5], me, Some(&lead), &faded))
+        .unwrap();
     assert_relative_eq!(out.diag[3], 0.03 + 0.08, epsilon = 1e-12);
     // An excluded neighbour (health 0) leaves the sum.
     let mut gone = nb;
     gone[0].state.health = 0.0;
-    let out = law.step(&input(t, [0.0, 0.5], me, Some(&lead), &gone));
+    let out = law
+        .step(&input(t, [0.0, 0.5], me, Some(&lead), &gone))
+        .unwrap();
     assert_relative_eq!(out.diag[3], 0.03, epsilon = 1e-12);
     assert_eq!(out.diag[20], 1.0);
 }
@@ -599,7 +607,7 @@ fn repulsion_is_firas_inside_the_safety_radius() {
             fresh: true,
             offset: [0.0, -0.5],
         }];
-        let out = law.step(&input(0.0, [0.0, 0.5], me, None, &nb));
+        let out = law.step(&input(0.0, [0.0, 0.5], me, None, &nb)).unwrap();
         let q = g.safety_radius / dist;
         let want = if dist < g.safety_radius {
             (g.k_o[1] * g.safety_radius * (q - 1.0) * q * q).min(g.avoid_max)
@@ -626,15 +634,17 @@ fn a_car_leader_tracks_its_path() {
         v: 1.35,
         ..Default::default()
     };
-    let out = law.step(&Input {
-        t: 0.0,
-        dt: 0.001,
-        me: LEADER,
-        offset: [0.0; 2],
-        meas,
-        leader: None,
-        neighbours: &[],
-    });
+    let out = law
+        .step(&Input {
+            t: 0.0,
+            dt: 0.001,
+            me: LEADER,
+            offset: [0.0; 2],
+            meas,
+            leader: None,
+            neighbours: &[],
+        })
+        .unwrap();
     assert_eq!(out.reference, [0.0, -2.7, 0.0]);
     assert_eq!(out.diag[20], 1.0); // pinned to the path
     assert_eq!(out.slot, -1);
