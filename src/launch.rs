@@ -75,10 +75,12 @@ pub fn load(arg: &str, o: &Overrides) -> Result<(Scenario, Vec<String>)> {
         s.control.baseline = true;
     }
     s.resolve_draws(&src.path)?;
+    crate::python::resolve_paths(&mut s, &src.path)?;
     s.validate(&src.path)?;
     let warnings = agents::control::validate(&s)
         .map_err(|e| InputError(format!("{}: {e}", src.path.display())))?;
     readable_by_the_roles(&s, &src.path)?;
+    crate::python::probe(&s).map_err(|e| InputError(format!("{}: {e:#}", src.path.display())))?;
     Ok((s, warnings))
 }
 
@@ -144,6 +146,12 @@ pub struct Finished {
     pub ticks: u64,
     /// What the live view did, when it ran and ended well.
     pub live: Option<recorder::live::LiveSummary>,
+    /// The run's laws, as the recorder stored them in the log.
+    pub laws: recorder::laws::Laws,
+    /// Vehicles whose law failed during the run (it raised, returned a number that is not
+    /// finite or a malformed output, or never returned), each with why; the run went on
+    /// without them.
+    pub law_failures: Vec<String>,
 }
 
 struct Proc {
@@ -243,15 +251,36 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
         return Err(e);
     }
     let scenario_file = run_dir.join("scenario.json");
+    let laws_file = run_dir.join("laws.json");
+    let python = match crate::python::probe(s) {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = fs::remove_file(&part);
+            let _ = fs::remove_dir_all(&run_dir);
+            return Err(e);
+        }
+    };
+    let laws = crate::laws::of(s, &python);
     let mut s = s.clone();
     if opts.realtime {
         // At wall-clock pace a controller has ten control periods (at least 10 ms) to answer.
         s.timing.deadline_ms = (10_000.0 * s.timing.control_period_s).max(10.0);
     }
     let s = &s;
+    let files = RunFiles {
+        scenario: &scenario_file,
+        laws: &laws_file,
+    };
     let result = fs::write(&scenario_file, serde_json::to_vec_pretty(s)?)
         .context("writing the resolved scenario")
-        .and_then(|()| supervise(s, out, &part, opts, &prefix, &run_dir, &scenario_file));
+        .and_then(|()| {
+            fs::write(&laws_file, serde_json::to_vec_pretty(&laws)?).context("writing the laws")
+        })
+        .and_then(|()| supervise(s, out, &part, opts, &prefix, &run_dir, &files))
+        .map(|mut f| {
+            f.laws = laws;
+            f
+        });
     plant::bus::remove_leftovers(&prefix);
     // Gone already unless the run failed before its recorder could write (a spawn failure).
     let _ = fs::remove_file(&part);
@@ -274,6 +303,14 @@ fn private_dir(dir: &Path) -> Result<()> {
         .with_context(|| format!("setting the mode of {}", dir.display()))
 }
 
+/// The files the launcher writes for a run's processes.
+struct RunFiles<'a> {
+    /// The resolved scenario.
+    scenario: &'a Path,
+    /// The run's laws, for the recorder and the live view.
+    laws: &'a Path,
+}
+
 /// The processes of a run, started alike.
 struct Spawner<'a> {
     exe: PathBuf,
@@ -286,11 +323,29 @@ struct Spawner<'a> {
 
 impl Spawner<'_> {
     fn spawn(&self, role: &str, extra: &[String], label: &str) -> Result<Proc> {
+        self.spawn_program(&self.exe, &[], role, extra, label)
+    }
+
+    /// A vehicle whose law is a Python class: `PYTHON -m fleet agent …`, the `fleet` module's
+    /// agent, which runs the same loop as `fleet agent` around the class.
+    fn spawn_python(&self, python: &Path, extra: &[String], label: &str) -> Result<Proc> {
+        self.spawn_program(python, &["-m", "fleet"], "agent", extra, label)
+    }
+
+    fn spawn_program(
+        &self,
+        program: &Path,
+        before: &[&str],
+        role: &str,
+        extra: &[String],
+        label: &str,
+    ) -> Result<Proc> {
         let stderr = self
             .run_dir
             .join(format!("{}.stderr", label.replace(' ', "-")));
         let err_file = fs::File::create(&stderr)?;
-        let mut cmd = Command::new(&self.exe);
+        let mut cmd = Command::new(program);
+        cmd.args(before);
         let launcher = std::process::id();
         // The run ends with its launcher, even with a `kill -9` of it: each process gets SIGTERM,
         // which every role takes as a termination, and the last one out cleans up
@@ -309,7 +364,9 @@ impl Spawner<'_> {
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(err_file);
-        let child = cmd.spawn().with_context(|| format!("spawning {label}"))?;
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("spawning {label} ({})", program.display()))?;
         Ok(Proc {
             name: label.into(),
             child,
@@ -340,15 +397,19 @@ fn supervise(
     opts: &LaunchOptions,
     prefix: &str,
     run_dir: &Path,
-    scenario_file: &Path,
+    files: &RunFiles,
 ) -> Result<Finished> {
     let spawner = Spawner {
         exe: std::env::current_exe().context("locating the fleet binary")?,
         prefix,
-        scenario_file,
+        scenario_file: files.scenario,
         run_dir,
         env: child_env(opts),
     };
+    let laws_arg = [
+        "--laws".to_string(),
+        files.laws.to_string_lossy().to_string(),
+    ];
     let start = Instant::now();
     let mut procs = Vec::new();
     let summary_file = run_dir.join("recorder-summary.json");
@@ -359,6 +420,8 @@ fn supervise(
         format!("{:o}", opts.mode()),
         "--summary".into(),
         summary_file.to_string_lossy().to_string(),
+        laws_arg[0].clone(),
+        laws_arg[1].clone(),
     ];
     procs.push(spawner.spawn("recorder", &rec_args, "recorder")?);
     let live_file = run_dir.join("viewer-summary.json");
@@ -370,6 +433,8 @@ fn supervise(
                 addr.to_string(),
                 "--summary".into(),
                 live_file.to_string_lossy().to_string(),
+                laws_arg[0].clone(),
+                laws_arg[1].clone(),
             ];
             procs.push(spawner.spawn("viewer", &args, "viewer")?);
             Some(procs.len() - 1)
@@ -384,7 +449,14 @@ fn supervise(
         } else {
             format!("agent {name}")
         };
-        procs.push(spawner.spawn("agent", &["--vehicle".into(), name], &label)?);
+        let args = ["--vehicle".to_string(), name];
+        let law = agents::catalog::law_of(s, id);
+        let p = if agents::control::registry::python_law(&law).is_some() {
+            spawner.spawn_python(&crate::python::interpreter().program, &args, &label)?
+        } else {
+            spawner.spawn("agent", &args, &label)?
+        };
+        procs.push(p);
     }
     let timing_file = run_dir.join("plant-timing.json");
     let started_file = run_dir.join("plant-started");
@@ -411,6 +483,9 @@ fn supervise(
     let mut signal: Option<i32> = None;
     let mut plant_done: Option<Instant> = None;
     let mut casualties: Vec<String> = Vec::new();
+    let mut law_failures: Vec<String> = Vec::new();
+    // Agents still running once the plant and the recorder are done: stuck in their law.
+    let mut stuck: Vec<usize> = Vec::new();
     // The recorder's death, described: its log is recovered once everything has ended.
     let mut recorder_died: Option<String> = None;
     // When SIGTERM went to every process but the recorder, and to the recorder.
@@ -440,6 +515,24 @@ fn supervise(
                         describe(st)
                     );
                 }
+                continue;
+            }
+            // A car whose law failed drove the rest of the run switched off; its agent ends
+            // with the run, saying why. The run went on: a failure of the law, not of the run.
+            if p.name.starts_with("agent") && st.code() == Some(agents::process::EXIT_LAW_FAILED) {
+                law_failures.push(
+                    last_error(&p.stderr_tail())
+                        .trim_start_matches(": ")
+                        .to_string(),
+                );
+                continue;
+            }
+            if stuck.contains(&i) {
+                let why = last_error(&p.stderr_tail());
+                law_failures.push(format!(
+                    "{} was still in its law's step when the run ended{why}; it was killed",
+                    p.name
+                ));
                 continue;
             }
             // Once the run is ending, processes end as they may.
@@ -510,6 +603,21 @@ fn supervise(
         }
         if plant_done.is_none() && procs[plant].status.is_some_and(|s| s.success()) {
             plant_done = Some(Instant::now());
+        }
+        // The log is finished: an agent still running is stuck in its law (a late car drives
+        // motors-off, so the run reached its end without it). Nothing waits for it any more.
+        if let Some(t) = plant_done
+            && procs[recorder].status.is_some()
+            && t.elapsed() > STUCK_AFTER
+            && failure.is_none()
+            && signal.is_none()
+        {
+            for (i, p) in procs.iter().enumerate() {
+                if p.status.is_none() && p.name.starts_with("agent") && !stuck.contains(&i) {
+                    stuck.push(i);
+                    p.signal(libc::SIGKILL);
+                }
+            }
         }
         // The viewer ends with the plant's last tick; one that lingers is told to, no failure.
         if let (Some(v), Some(t)) = (viewer, plant_done) {
@@ -653,8 +761,14 @@ fn supervise(
         live: fs::read(&live_file)
             .ok()
             .and_then(|b| serde_json::from_slice(&b).ok()),
+        laws: Default::default(),
+        law_failures,
     })
 }
+
+/// How long after the plant's last tick, the log being finished, an agent may take to end
+/// before it is taken as stuck in its law and killed.
+const STUCK_AFTER: Duration = Duration::from_secs(3);
 
 /// Remove what the dead process whose node is `name` left on the bus. A killed viewer's queues
 /// would otherwise stay subscribed, fill, and stall the fleet's blocking sends for good.
@@ -715,6 +829,21 @@ pub fn outcome(f: &Finished) -> Result<()> {
     }
     if let Some(why) = &f.failure {
         bail!("run failed: {why} ({log})");
+    }
+    if !f.law_failures.is_empty() {
+        return Err(ExitWith(
+            crate::cmd::EXIT_LAW,
+            format!(
+                "{}; the run went on without {} and its log is whole ({log})",
+                f.law_failures.join("; "),
+                if f.law_failures.len() == 1 {
+                    "that car"
+                } else {
+                    "those cars"
+                }
+            ),
+        )
+        .into());
     }
     Ok(())
 }

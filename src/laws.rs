@@ -1,23 +1,59 @@
-//! The recorder's description of a run's laws ([`recorder::laws::Laws`]), built from the agents'
-//! catalogue: the root crate is where both are known, so `fleet recorder`, `fleet run` (the
-//! layout beside the log) and `fleet bench` hand the recorder this rather than it asking the
-//! agents.
+//! The recorder's description of a run's laws ([`recorder::laws::Laws`]), built from the
+//! registry of laws and, for Python laws, from what their interpreter said of them
+//! ([`crate::python::probe`]): the root crate is where both are known, so the launcher hands
+//! the recorder and the live view this (`--laws`) rather than them asking the agents.
+
+use std::collections::BTreeMap;
 
 use plant::scenario::Scenario;
 use recorder::laws::{InternalsPlot, Law, Laws};
 
-/// Which law each agent of `s` runs, with each of those laws' diagnostic names and plots.
-pub fn of(s: &Scenario) -> Laws {
-    let agents: std::collections::BTreeMap<_, _> = s
+use crate::python::PythonLaw;
+
+/// Which law each agent of `s` runs, with each of those laws' diagnostic names and plots; a
+/// Python law's are `python`'s (none when it is not there).
+pub fn of(s: &Scenario, python: &BTreeMap<String, PythonLaw>) -> Laws {
+    let agents: BTreeMap<_, _> = s
         .vehicle_ids()
         .into_iter()
-        .map(|id| (id, agents::catalog::law_of(s, id).to_string()))
+        .map(|id| (id, agents::catalog::law_of(s, id).into_owned()))
         .collect();
     let laws = agents
         .values()
-        .map(|name| (name.clone(), law(name)))
+        .map(|name| {
+            let law = match python.get(name) {
+                Some(p) => python_law(p),
+                None => law(name),
+            };
+            (name.clone(), law)
+        })
         .collect();
     Laws { agents, laws }
+}
+
+/// How many of a Python law's diagnostics its one internals plot shows.
+const PLOTTED: usize = 4;
+
+/// A Python law: its own diagnostics, and one plot of the first of them, so that its internals
+/// appear in Foxglove as a Rust law's do.
+fn python_law(p: &PythonLaw) -> Law {
+    let shown: Vec<(String, String)> = p
+        .diagnostics
+        .iter()
+        .take(PLOTTED)
+        .map(|d| (format!("diag.{d}"), d.clone()))
+        .collect();
+    Law {
+        diagnostics: p.diagnostics.clone(),
+        plots: if shown.is_empty() {
+            Vec::new()
+        } else {
+            vec![InternalsPlot {
+                title: format!("{} internals", p.class),
+                series: shown,
+            }]
+        },
+    }
 }
 
 fn law(name: &str) -> Law {
@@ -39,4 +75,28 @@ fn law(name: &str) -> Law {
             })
             .collect(),
     }
+}
+
+/// The followers' laws in one line: `law dftfc`, or for a mixed team `laws: dftfc (1, 3),
+/// python:/…/pd.py:Pd (2)`, each with the vehicles that run it.
+pub fn listing(s: &Scenario) -> String {
+    let mut by_law: Vec<(String, Vec<plant::bus::VehicleId>)> = Vec::new();
+    for f in &s.followers {
+        let law = agents::catalog::law_of(s, f.id).into_owned();
+        match by_law.iter_mut().find(|(l, _)| *l == law) {
+            Some((_, ids)) => ids.push(f.id),
+            None => by_law.push((law, vec![f.id])),
+        }
+    }
+    if let [(law, _)] = by_law.as_slice() {
+        return format!("law {law}");
+    }
+    let parts: Vec<String> = by_law
+        .iter()
+        .map(|(law, ids)| {
+            let ids: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
+            format!("{law} ({})", ids.join(", "))
+        })
+        .collect();
+    format!("laws: {}", parts.join(", "))
 }

@@ -22,6 +22,7 @@ mod launch;
 mod laws;
 mod outlog;
 mod overrides;
+mod python;
 mod session;
 mod signals;
 

@@ -1,5 +1,7 @@
-//! `fleet check [SCENARIO] [--seed S] [--duration T] [--set KEY=VALUE]…`: validate without running (no process, no shared memory), and say what
-//! the run would inject: every fault, with the values `[[draws]]` resolved for the seed.
+//! `fleet check [SCENARIO] [--seed S] [--duration T] [--set KEY=VALUE]… [--python PATH]`:
+//! validate without running (no fleet process, no shared memory; a scenario with Python laws
+//! has its interpreter load them), and say what the run would do: which law each follower
+//! runs, and every fault it would inject, with the values `[[draws]]` resolved for the seed.
 
 use plant::Scenario;
 
@@ -15,14 +17,25 @@ pub struct Args {
 pub fn execute(a: Args) -> anyhow::Result<i32> {
     let scenario = a.run.load(false)?;
     println!(
-        "{}: ok — {} followers, {} links, {} ticks of {} s, law {}",
+        "{}: ok — {} followers, {} links, {} ticks of {} s, {}",
         scenario.name,
         scenario.n_followers(),
         scenario.links().len(),
         scenario.ticks(),
         scenario.timing.control_period_s,
-        scenario.control.law
+        crate::laws::listing(&scenario)
     );
+    let python = crate::python::probe(&scenario)?;
+    for (law, p) in &python {
+        println!(
+            "  {law}: class {} in {}, {} diagnostics ({}), run by {}",
+            p.class,
+            p.file.display(),
+            p.diagnostics.len(),
+            p.diagnostics.join(", "),
+            crate::python::interpreter()
+        );
+    }
     for line in fault_lines(&scenario) {
         println!("  {line}");
     }

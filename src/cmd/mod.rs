@@ -26,6 +26,9 @@ use clap::{Parser, Subcommand};
 pub const EXIT_INPUT: i32 = 2;
 /// Exit status: the run failed.
 pub const EXIT_FAILED: i32 = 1;
+/// Exit status: a vehicle's law failed during the run (the run went on without that car and its
+/// log is whole).
+pub const EXIT_LAW: i32 = agents::process::EXIT_LAW_FAILED;
 
 /// Fault-tolerant cooperative control of car-like vehicles, one OS process per vehicle.
 #[derive(Parser, Debug)]

@@ -1,8 +1,8 @@
 //! The process roles of a run (`fleet plant`, `fleet channel`, `fleet recorder`, `fleet viewer`,
 //! `fleet agent`).
 //! Each reads the resolved scenario the launcher wrote and calls its crate's `run`; the
-//! recorder's also gets the run's laws from the agents' catalogue ([`crate::laws::of`]), which
-//! it cannot ask the agents for itself. Each holds a [`LastOut`] for its whole life: a run whose
+//! recorder and the live view also get the run's laws (`--laws`, [`crate::laws::of`]), which
+//! they cannot ask the agents for themselves. Each holds a [`LastOut`] for its whole life: a run whose
 //! launcher died is cleaned up by its last process out.
 
 use std::path::{Path, PathBuf};
@@ -56,6 +56,10 @@ pub struct RecorderArgs {
     /// Write the recording's summary (JSON, `recorder::Summary`) here once the log is in place.
     #[arg(long)]
     summary: Option<PathBuf>,
+    /// The run's laws (JSON, `recorder::laws::Laws`, written by the launcher); default: the
+    /// registry's, which knows no Python law's diagnostics.
+    #[arg(long)]
+    laws: Option<PathBuf>,
 }
 
 /// Flags of the live view.
@@ -69,6 +73,9 @@ pub struct ViewerArgs {
     /// Write what the live view did (JSON, `recorder::live::LiveSummary`) here at the end.
     #[arg(long)]
     summary: Option<PathBuf>,
+    /// The run's laws, as for the recorder.
+    #[arg(long)]
+    laws: Option<PathBuf>,
 }
 
 /// Flags of an agent.
@@ -79,6 +86,16 @@ pub struct AgentArgs {
     /// Which vehicle: L for the leader, 1…N for a follower.
     #[arg(long)]
     vehicle: String,
+}
+
+fn laws(s: &Scenario, file: Option<&Path>) -> Result<recorder::laws::Laws> {
+    match file {
+        None => Ok(crate::laws::of(s, &Default::default())),
+        Some(f) => {
+            let text = std::fs::read(f).with_context(|| format!("reading {}", f.display()))?;
+            serde_json::from_slice(&text).with_context(|| format!("parsing {}", f.display()))
+        }
+    }
 }
 
 fn read(path: &Path) -> Result<Scenario> {
@@ -118,7 +135,7 @@ pub fn recorder(a: RecorderArgs) -> Result<i32> {
     let summary = recorder::run(
         &a.common.prefix,
         &s,
-        &crate::laws::of(&s),
+        &laws(&s, a.laws.as_deref())?,
         &a.out,
         a.log_mode,
     )?;
@@ -132,7 +149,7 @@ pub fn recorder(a: RecorderArgs) -> Result<i32> {
 pub fn viewer(a: ViewerArgs) -> Result<i32> {
     let _last = LastOut::new(&a.common.prefix);
     let s = read(&a.common.scenario)?;
-    let summary = recorder::live::run(&a.common.prefix, &s, &crate::laws::of(&s), a.addr)?;
+    let summary = recorder::live::run(&a.common.prefix, &s, &laws(&s, a.laws.as_deref())?, a.addr)?;
     if let Some(path) = &a.summary {
         std::fs::write(path, serde_json::to_vec(&summary)?)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -151,6 +168,13 @@ pub fn agent(a: AgentArgs) -> Result<i32> {
                 a.vehicle, s.name
             ))
         })?;
-    agents::process::run(&a.common.prefix, &s, id)?;
-    Ok(0)
+    match agents::process::run(&a.common.prefix, &s, id) {
+        Ok(_) => Ok(0),
+        // The run went on without this car; the launcher reads this line and the status.
+        Err(e @ agents::process::AgentError::LawFailed(_)) => {
+            eprintln!("fleet: error: {e}");
+            Ok(e.exit_code())
+        }
+        Err(e) => Err(e.into()),
+    }
 }

@@ -73,7 +73,13 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
     if let Some(l) = &finished.live {
         eprintln!("fleet: {}", l.line());
     }
-    launch::outcome(&finished)?;
+    // A failed law is the user's result to see: the report first, then its exit status.
+    let law_failed = finished.failure.is_none()
+        && finished.signal.is_none()
+        && !finished.law_failures.is_empty();
+    if !law_failed {
+        launch::outcome(&finished)?;
+    }
     for c in &finished.casualties {
         eprintln!("fleet: note: {c}; the log names it on /events");
     }
@@ -85,7 +91,7 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
         );
     }
     let layout = crate::cmd::layout::path_for(&out);
-    crate::cmd::layout::write(&scenario, &crate::laws::of(&scenario), &layout)?;
+    crate::cmd::layout::write(&scenario, &finished.laws, &layout)?;
     // The layout says what the scenario is: it gets the log's mode.
     {
         use std::os::unix::fs::PermissionsExt;
@@ -122,6 +128,9 @@ pub fn execute(a: Args) -> anyhow::Result<i32> {
             "layout: {}  (Foxglove: open the log, then Layouts → Import from file)",
             layout.display()
         );
+    }
+    if law_failed {
+        launch::outcome(&finished)?;
     }
     Ok(0)
 }

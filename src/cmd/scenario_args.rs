@@ -19,6 +19,11 @@ pub struct ScenarioArgs {
     /// keys' values.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// The Python interpreter that runs the scenario's Python laws (`python:PATH:CLASS`); it
+    /// needs the `fleet` module (pip install ./agents/python). Default: the active venv's
+    /// python, else python3.
+    #[arg(long, value_name = "PATH")]
+    pub python: Option<std::path::PathBuf>,
 }
 
 impl ScenarioArgs {
@@ -27,8 +32,10 @@ impl ScenarioArgs {
         self.scenario.as_deref().unwrap_or(bundled::DEFAULT)
     }
 
-    /// `--set` with its values, several per key (`fleet batch`).
+    /// `--set` with its values, several per key (`fleet batch`). Also takes `--python` as the
+    /// process's interpreter for Python laws (every command reads `--set` before it loads).
     pub fn specs(&self) -> anyhow::Result<Vec<Spec>> {
+        crate::python::choose(self.python.as_deref());
         Ok(overrides::parse_specs(&self.set).map_err(InputError)?)
     }
 

@@ -393,7 +393,7 @@ fn measure(a: &Args, sizes: &[(usize, Scenario, Scenario)], dir: &Path) -> Resul
 /// tick): with the plain in-process rate, the recorder's own cost per tick, measured on one
 /// thread without the bus.
 fn inprocess_with_log(s: &Scenario, out: &Path) -> Result<LogCost> {
-    let mut w = recorder::LogWriter::create(out, s, &crate::laws::of(s))?;
+    let mut w = recorder::LogWriter::create(out, s, &crate::laws::of(s, &Default::default()))?;
     let mut failed = None;
     let t0 = Instant::now();
     crate::inprocess::simulate(s, |v| {

@@ -69,7 +69,7 @@ struct Tick {
 
 /// The recorder thread: write every tick it is given to `out`, then finish the file.
 fn record(s: Scenario, out: PathBuf, ticks: mpsc::Receiver<Tick>) -> Result<()> {
-    let mut w = recorder::LogWriter::create(&out, &s, &crate::laws::of(&s))?;
+    let mut w = recorder::LogWriter::create(&out, &s, &crate::laws::of(&s, &Default::default()))?;
     for d in ticks {
         w.write_tick(&recorder::TickData {
             tick: d.tick,

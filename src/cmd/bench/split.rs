@@ -232,7 +232,7 @@ pub fn recorder(a: RecorderArgs) -> Result<i32> {
         plant.context("the plant did not connect")?,
         channel.context("the channel did not connect")?,
     );
-    let mut w = recorder::LogWriter::create(&a.out, &s, &crate::laws::of(&s))?;
+    let mut w = recorder::LogWriter::create(&a.out, &s, &crate::laws::of(&s, &Default::default()))?;
     let mut truth = Vec::with_capacity(ids.len());
     let mut outputs = vec![AgentOutput::default(); ids.len()];
     let mut links = Vec::new();
