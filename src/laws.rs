@@ -100,3 +100,19 @@ pub fn listing(s: &Scenario) -> String {
         .collect();
     format!("laws: {}", parts.join(", "))
 }
+
+/// Every follower's law, shortly, in one field: the law's name for a team that runs one law,
+/// else `1:dftfc 2:pd.py:Pd (python) 3:dftfc`.
+pub fn per_vehicle(s: &Scenario) -> String {
+    let short = |id| recorder::report::short_law(&agents::catalog::law_of(s, id));
+    let all: Vec<String> = s.followers.iter().map(|f| short(f.id)).collect();
+    if all.windows(2).all(|w| w[0] == w[1]) {
+        return all.into_iter().next().unwrap_or_default();
+    }
+    s.followers
+        .iter()
+        .zip(all)
+        .map(|(f, l)| format!("{}:{l}", f.id))
+        .collect::<Vec<_>>()
+        .join(" ")
+}

@@ -58,4 +58,4 @@ pub use log::{
 pub use summary::{
     FaultReport, RECOVERY_BAND_M, RECOVERY_HOLD_S, Report, VehicleReport, VehicleRole, report,
 };
-pub use table::table;
+pub use table::{short_law, table};

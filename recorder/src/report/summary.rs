@@ -47,6 +47,9 @@ pub struct VehicleReport {
     pub final_error_m: Option<f64>,
     /// Largest position error over the whole run, the start included, m.
     pub max_error_whole_run_m: Option<f64>,
+    /// The law its agent ran, from the log's `laws` metadata (None for a log without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<String>,
 }
 
 /// One injected fault in the report.
@@ -131,6 +134,7 @@ impl Report {
                     max_error_m: log.max_error(&name, settle, f64::INFINITY),
                     final_error_m: log.final_error(&name),
                     max_error_whole_run_m: log.max_error(&name, f64::NEG_INFINITY, f64::INFINITY),
+                    law: None,
                     id: name,
                 }
             })
@@ -215,7 +219,22 @@ impl Report {
     }
 }
 
-/// The report of the log at `path`.
+/// The report of the log at `path`, each car named with its law.
 pub fn report(path: &Path) -> Result<Report, Error> {
-    Ok(Report::from_digest(&Digest::load(path)?))
+    let mut r = Report::from_digest(&Digest::load(path)?);
+    if let Some(laws) = super::log::laws_of(path)? {
+        r.name_laws(&laws);
+    }
+    Ok(r)
+}
+
+impl Report {
+    /// Give every car the law `laws` says its agent ran.
+    pub fn name_laws(&mut self, laws: &crate::laws::Laws) {
+        for v in &mut self.vehicles {
+            v.law = parse_vehicle(&v.id)
+                .and_then(|id| laws.law_of(id))
+                .map(str::to_string);
+        }
+    }
 }

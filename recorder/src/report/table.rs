@@ -8,6 +8,18 @@ fn opt(x: Option<f64>, unit: &str, digits: usize) -> String {
     x.map_or_else(|| "—".into(), |v| format!("{v:.digits$}{unit}"))
 }
 
+/// A law as a table shows it: a Python law `python:/…/dir/my_law.py:MyLaw` as
+/// `my_law.py:MyLaw (python)`, any other by its name.
+pub fn short_law(law: &str) -> String {
+    match law.strip_prefix("python:").and_then(|r| r.rsplit_once(':')) {
+        Some((path, class)) => {
+            let file = path.rsplit('/').next().unwrap_or(path);
+            format!("{file}:{class} (python)")
+        }
+        None => law.to_string(),
+    }
+}
+
 /// A short human-readable table of the report.
 pub fn table(r: &Report) -> String {
     let mut out = String::new();
@@ -35,8 +47,8 @@ pub fn table(r: &Report) -> String {
     );
     let _ = writeln!(
         out,
-        "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  excluded",
-        "vehicle", "role", "rms [m]", "max [m]", "max all [m]", "final [m]"
+        "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  {:<10}  law",
+        "vehicle", "role", "rms [m]", "max [m]", "max all [m]", "final [m]", "excluded"
     );
     for v in &r.vehicles {
         let role = match v.role {
@@ -48,14 +60,15 @@ pub fn table(r: &Report) -> String {
             .map_or_else(|| "no".into(), |t| format!("at {t:.3} s"));
         let _ = writeln!(
             out,
-            "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  {}",
+            "{:<8} {:<9} {:>10} {:>10} {:>11} {:>10}  {:<10}  {}",
             v.id,
             role,
             opt(v.rms_error_m, "", 4),
             opt(v.max_error_m, "", 4),
             opt(v.max_error_whole_run_m, "", 4),
             opt(v.final_error_m, "", 4),
-            excl
+            excl,
+            v.law.as_deref().map(short_law).unwrap_or_default()
         );
     }
     let _ = writeln!(out, "min separation: {}", opt(r.min_separation_m, " m", 3));

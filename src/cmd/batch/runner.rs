@@ -111,7 +111,8 @@ pub(super) fn run_one(job: &Job, keep_logs: bool, log_mode: Option<u32>) -> Opti
 /// What the `[[draws]]` resolved to: `draw<i>_vehicle`, `draw<i>_channel`, `draw<i>_start_s`,
 /// `draw<i>_signal_<field>`, read from the first fault each draw sets.
 fn drawn_cells(s: &Scenario) -> Vec<(String, Cell)> {
-    let mut out = Vec::new();
+    // Which law each follower ran: a campaign may compare a user's law with the thesis' ones.
+    let mut out = vec![("laws".to_string(), Cell::Text(crate::laws::per_vehicle(s)))];
     for (i, d) in s.draws.iter().enumerate() {
         let Some(f) = d.faults.first().and_then(|&k| s.faults.get(k)) else {
             continue;
