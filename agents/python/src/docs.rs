@@ -1,7 +1,7 @@
 //! `python -m fleet stubs` and `table`: the type stubs and the docs' field table, both made of
 //! the classes' one definition ([`crate::types::CLASSES`]).
 
-use crate::record::Class;
+use crate::record::{Class, Init};
 use crate::types::CLASSES;
 
 /// The line of `docs/python-api.md` after which `table`'s output stands.
@@ -43,8 +43,22 @@ pub fn stubs() -> String {
 fn class_stub(out: &mut String, c: &Class) {
     out.push_str(&format!("\n\nclass {}:\n", c.name));
     docstring(out, "    ", c.doc);
-    if let Some(init) = c.init {
-        out.push_str(&format!("    def __init__(self, {init}) -> None: ...\n"));
+    match c.init {
+        Init::None => {}
+        Init::Params(init) => {
+            out.push_str(&format!("    def __init__(self, {init}) -> None: ...\n"));
+        }
+        Init::Fields => {
+            let params: Vec<String> = c
+                .fields
+                .iter()
+                .map(|f| format!("{}: {} = ...", f.name, f.pytype))
+                .collect();
+            out.push_str(&format!(
+                "    def __init__(self, *, {}) -> None: ...\n",
+                params.join(", ")
+            ));
+        }
     }
     for f in c.fields {
         out.push_str(&format!(
@@ -78,14 +92,21 @@ pub fn table() -> String {
     let mut out = String::new();
     out.push_str("| class | field | type | meaning |\n| --- | --- | --- | --- |\n");
     for c in CLASSES {
-        if let Some(init) = c.init {
-            out.push_str(&format!(
+        match c.init {
+            Init::None => {}
+            Init::Params(init) => out.push_str(&format!(
                 "| `{}` | `{}({})` | constructor | {} |\n",
                 c.name,
                 c.name,
                 cell(init),
                 cell(&one_line(c.doc))
-            ));
+            )),
+            Init::Fields => out.push_str(&format!(
+                "| `{}` | `{}(**fields)` | constructor | {} By keyword, any of its fields (to test a law); the others are 0, but motors on, health, weight and δ* 1, fresh. |\n",
+                c.name,
+                c.name,
+                cell(&one_line(c.doc))
+            )),
         }
         for f in c.fields {
             out.push_str(&format!(

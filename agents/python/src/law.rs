@@ -362,13 +362,17 @@ pub fn load(py: Python<'_>, s: &Scenario, id: VehicleId) -> Result<Loaded, Strin
                 .join(p)
         };
         std::fs::canonicalize(&abs).map_err(|e| {
-            format!(
-                "{who}'s law `{law}`: {}: {e} (a relative path is taken from the working directory, {})",
-                shown(&abs),
-                std::env::current_dir()
-                    .map(|d| d.display().to_string())
-                    .unwrap_or_default()
-            )
+            let hint = if p.is_absolute() {
+                String::new()
+            } else {
+                format!(
+                    " (a relative path is taken from the working directory, {})",
+                    std::env::current_dir()
+                        .map(|d| d.display().to_string())
+                        .unwrap_or_default()
+                )
+            };
+            format!("{who}'s law `{law}`: {}: {e}{hint}", abs.display())
         })?
     };
     let module = import(py, &file)?;
@@ -535,23 +539,24 @@ fn gains_of<'py>(
         _ => None,
     };
     let control = s.control_of(id);
-    let table = if control.gains.is_empty() {
-        "[control.gains]"
-    } else if s
+    let own = s
         .vehicle_law
         .iter()
-        .any(|v| v.vehicle == id && v.gains.is_some())
-    {
-        "[[vehicle_law]] gains"
-    } else {
-        "[control.gains]"
+        .any(|v| v.vehicle == id && v.gains.is_some());
+    let key_of = |key: &str| {
+        if own {
+            format!("vehicle_law.gains.{key} (vehicle {})", vehicle_name(id))
+        } else {
+            format!("control.gains.{key}")
+        }
     };
     for (key, value) in &control.gains {
         if let Some(known) = &declared
             && !known.contains(key)
         {
             return Err(format!(
-                "{table}.{key}: unknown gain of `{name}` ({at}); its gains are: {}",
+                "{}: unknown gain of `{name}` ({at}); its gains are: {}",
+                key_of(key),
                 if known.is_empty() {
                     "none".to_string()
                 } else {
@@ -562,8 +567,8 @@ fn gains_of<'py>(
         let v = toml_to_py(py, value).map_err(pyerr)?;
         if let Some(what) = bad_gain(&v) {
             return Err(format!(
-                "{table}.{key} of vehicle {}: {what}; a gain is a finite number, a bool or a list of finite numbers",
-                vehicle_name(id)
+                "{}: {what}; a gain is a finite number, a bool or a list of finite numbers",
+                key_of(key)
             ));
         }
         merged.set_item(key, v).map_err(pyerr)?;

@@ -41,8 +41,19 @@ pub struct Class {
     pub fields: &'static [Field],
     /// Its methods.
     pub methods: &'static [Method],
-    /// `__init__`'s parameters after `self`, when a user constructs it.
-    pub init: Option<&'static str>,
+    /// How a user constructs it.
+    pub init: Init,
+}
+
+/// How a class is constructed from Python.
+#[derive(Debug, Clone, Copy)]
+pub enum Init {
+    /// It is not: the fleet gives it.
+    None,
+    /// `__init__` with these parameters after `self`.
+    Params(&'static str),
+    /// By keyword, any of its fields; the others as its default instance has them.
+    Fields,
 }
 
 /// Declares a frozen pyclass whose fields are all read-only attributes, with `FIELDS`, the
@@ -66,6 +77,8 @@ macro_rules! record {
             $( $(#[doc = $fdoc:literal])* $field:ident : $ty:ty => $pyty:literal ),* $(,)?
         }
         $( hidden { $( $hfield:ident : $hty:ty ),* $(,)? } )?
+        $( new = $default:expr ; )?
+        $( methods { $($methods:tt)* } )?
     ) => {
         $(#[doc = $cdoc])*
         #[pyo3::pyclass(frozen, module = "fleet")]
@@ -85,6 +98,65 @@ macro_rules! record {
             ];
             /// The class's doc.
             pub const DOC: &'static str = concat!($($cdoc),*);
+
+            /// Sets field `k` (a constructor's keyword) from `v`.
+            #[allow(dead_code)]
+            fn set_field(
+                &mut self,
+                k: &str,
+                v: &pyo3::Bound<'_, pyo3::PyAny>,
+            ) -> pyo3::PyResult<()> {
+                match k {
+                    $( stringify!($field) => {
+                        self.$field = pyo3::types::PyAnyMethods::extract(v).map_err(|_| {
+                            pyo3::exceptions::PyTypeError::new_err(format!(
+                                "{}.{}: expected {}, got {}",
+                                stringify!($name),
+                                stringify!($field),
+                                $pyty,
+                                $crate::record::describe(v)
+                            ))
+                        })?;
+                    } )*
+                    _ => {
+                        return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                            "{}: unknown field {k:?}; its fields are: {}",
+                            stringify!($name),
+                            Self::FIELDS.iter().map(|f| f.name).collect::<Vec<_>>().join(", ")
+                        )));
+                    }
+                }
+                Ok(())
+            }
+        }
+
+        #[pyo3::pymethods]
+        impl $name {
+            $(
+                /// Any of its fields by keyword, the others as the default instance has them.
+                #[new]
+                #[pyo3(signature = (**fields))]
+                fn __new__(
+                    py: pyo3::Python<'_>,
+                    fields: Option<&pyo3::Bound<'_, pyo3::types::PyDict>>,
+                ) -> pyo3::PyResult<Self> {
+                    #[allow(unused_mut)]
+                    let mut this: Self = ($default)(py)?;
+                    if let Some(fields) = fields {
+                        for (k, v) in pyo3::types::PyDictMethods::iter(fields) {
+                            let k: String = pyo3::types::PyAnyMethods::extract(&k)?;
+                            this.set_field(&k, &v)?;
+                        }
+                    }
+                    Ok(this)
+                }
+            )?
+
+            fn __repr__(slf: &pyo3::Bound<'_, Self>) -> pyo3::PyResult<String> {
+                $crate::record::repr(slf.as_any(), stringify!($name), Self::FIELDS)
+            }
+
+            $( $($methods)* )?
         }
     };
 }
@@ -110,4 +182,22 @@ pub fn repr(obj: &Bound<'_, PyAny>, name: &str, fields: &[Field]) -> PyResult<St
     }
     out.push(')');
     Ok(out)
+}
+
+/// `type repr` of a value, for a message (the repr cut at 40 characters).
+pub fn describe(v: &Bound<'_, PyAny>) -> String {
+    let ty = v
+        .get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into());
+    let r = v
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into());
+    if r.chars().count() > 40 {
+        format!("{ty} {}…", r.chars().take(40).collect::<String>())
+    } else {
+        format!("{ty} {r}")
+    }
 }

@@ -10,7 +10,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crate::record::{Class, Method, record, repr};
+use crate::record::{Class, Init, Method, record};
 
 record! {
     /// A car's measured state at t_k, as the plant measures it (noise added). Mirrors
@@ -33,6 +33,7 @@ record! {
         /// w = ψ̇, steering rate, rad/s.
         w: f64 => "float",
     }
+    new = Measured::default_py;
 }
 
 record! {
@@ -64,6 +65,13 @@ record! {
         /// Size of the team the sender believes in (healthy cars).
         team: u32 => "int",
     }
+    new = Broadcast::default_py;
+    methods {
+        /// The receiver's compensation of eq. 4.11 (`Broadcast::unfaded`).
+        fn unfaded(&self, delta_mean: f64) -> Self {
+            Self::from_rust(&self.to_rust().unfaded(delta_mean))
+        }
+    }
 }
 
 record! {
@@ -83,6 +91,7 @@ record! {
         /// (l_x, l_y), that vehicle's formation offset, m, leader frame (the leader: (0, 0)).
         offset: (f64, f64) => "tuple[float, float]",
     }
+    new = Neighbour::default_py;
 }
 
 record! {
@@ -103,6 +112,7 @@ record! {
         /// The followers this car hears (a_ij = 1).
         neighbours: Py<PyList> => "list[Neighbour]",
     }
+    new = Input::default_py;
 }
 
 record! {
@@ -127,6 +137,39 @@ record! {
         /// Events of this tick.
         events: Py<PyTuple> => "tuple[Event, ...]",
     }
+    methods {
+        #[new]
+        #[pyo3(
+            signature = (tau, reference, *, motors_on = None, health = None, fault_estimate = None, slot = None, diag = None, events = None),
+            text_signature = "(tau, reference, *, motors_on=True, health=1.0, fault_estimate=(0.0, 0.0), slot=None, diag=(), events=())"
+        )]
+        #[allow(clippy::too_many_arguments)]
+        fn new(
+            py: Python<'_>,
+            tau: &Bound<'_, PyAny>,
+            reference: &Bound<'_, PyAny>,
+            motors_on: Option<&Bound<'_, PyAny>>,
+            health: Option<&Bound<'_, PyAny>>,
+            fault_estimate: Option<&Bound<'_, PyAny>>,
+            slot: Option<&Bound<'_, PyAny>>,
+            diag: Option<&Bound<'_, PyAny>>,
+            events: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Self> {
+            Self::parse(
+                py,
+                [
+                    Some(tau),
+                    Some(reference),
+                    motors_on,
+                    health,
+                    fault_estimate,
+                    slot,
+                    diag,
+                    events,
+                ],
+            )
+        }
+    }
 }
 
 record! {
@@ -145,6 +188,45 @@ record! {
         channel: Option<u32> => "int | None",
     }
     hidden { kind_: EventKind, level_: Level }
+    methods {
+        #[new]
+        #[pyo3(
+            signature = (message, kind = None, level = None, value = None, channel = None),
+            text_signature = "(message, kind=\"warning\", level=\"info\", value=0.0, channel=None)"
+        )]
+        fn new(
+            message: &Bound<'_, PyAny>,
+            kind: Option<&Bound<'_, PyAny>>,
+            level: Option<&Bound<'_, PyAny>>,
+            value: Option<&Bound<'_, PyAny>>,
+            channel: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Self> {
+            let text = |o: &Bound<'_, PyAny>, field: &str| -> PyResult<String> {
+                o.extract::<String>().map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "{field}: expected a str, got {} {}",
+                        type_name(o),
+                        short_repr(o)
+                    ))
+                })
+            };
+            let message = text(message, "Event.message")?;
+            let kind = kind.map(|k| text(k, "Event.kind")).transpose()?;
+            let level = level.map(|l| text(l, "Event.level")).transpose()?;
+            let value = value.map(|v| number(v, "Event.value")).transpose()?;
+            let channel = match channel {
+                Some(c) if !c.is_none() => Some(integer(c, "Event.channel")?),
+                _ => None,
+            };
+            Self::build(
+                message,
+                kind.as_deref(),
+                level.as_deref(),
+                value.unwrap_or(0.0),
+                channel,
+            )
+        }
+    }
 }
 
 record! {
@@ -181,6 +263,28 @@ record! {
         coriolis: String => "str",
     }
     hidden { params: VehicleParams }
+    methods {
+        /// m = m_c + 4 m_w, kg.
+        #[getter]
+        fn m(&self) -> f64 {
+            self.params.m()
+        }
+
+        /// M̄(ψ) = SᵀMS (eq. 3.5), row-major.
+        fn m_bar(&self, psi: f64) -> Rows {
+            rows(&self.params.m_bar(psi))
+        }
+
+        /// V̄(ψ, v, w) = Sᵀ(MṠ + VS) (eq. 3.5), row-major.
+        fn v_bar(&self, psi: f64, v: f64, w: f64) -> Rows {
+            rows(&self.params.v_bar(psi, v, w))
+        }
+
+        /// B̄(ψ) = SᵀB (eq. 3.5), row-major.
+        fn b_bar(&self, psi: f64) -> Rows {
+            rows(&self.params.b_bar(psi))
+        }
+    }
 }
 
 record! {
@@ -203,6 +307,7 @@ record! {
         /// θ̇, rad/s, CCW positive (0 where the path stands still).
         heading_rate: f64 => "float",
     }
+    new = PathPoint::default_py;
 }
 
 record! {
@@ -230,6 +335,12 @@ record! {
         law: String => "str",
     }
     hidden { path: Path2 }
+    methods {
+        /// The leader's path at time t (s).
+        fn path(&self, t: f64) -> PathPoint {
+            PathPoint::from_rust(&path::evaluate(&self.path, t))
+        }
+    }
 }
 
 /// The API's classes, in the order the stubs and the docs show them.
@@ -239,67 +350,67 @@ pub const CLASSES: &[Class] = &[
         doc: Input::DOC,
         fields: Input::FIELDS,
         methods: &[],
-        init: None,
+        init: Init::Fields,
     },
     Class {
         name: "Measured",
         doc: Measured::DOC,
         fields: Measured::FIELDS,
         methods: &[],
-        init: None,
+        init: Init::Fields,
     },
     Class {
         name: "Neighbour",
         doc: Neighbour::DOC,
         fields: Neighbour::FIELDS,
         methods: &[],
-        init: None,
+        init: Init::Fields,
     },
     Class {
         name: "Broadcast",
         doc: Broadcast::DOC,
         fields: Broadcast::FIELDS,
         methods: BROADCAST_METHODS,
-        init: None,
+        init: Init::Fields,
     },
     Class {
         name: "Output",
         doc: Output::DOC,
         fields: Output::FIELDS,
         methods: &[],
-        init: Some(OUTPUT_INIT),
+        init: Init::Params(OUTPUT_INIT),
     },
     Class {
         name: "Event",
         doc: Event::DOC,
         fields: Event::FIELDS,
         methods: &[],
-        init: Some(EVENT_INIT),
+        init: Init::Params(EVENT_INIT),
     },
     Class {
         name: "Context",
         doc: Context::DOC,
         fields: Context::FIELDS,
         methods: CONTEXT_METHODS,
-        init: None,
+        init: Init::None,
     },
     Class {
         name: "Vehicle",
         doc: Vehicle::DOC,
         fields: Vehicle::FIELDS,
         methods: VEHICLE_METHODS,
-        init: None,
+        init: Init::None,
     },
     Class {
         name: "PathPoint",
         doc: PathPoint::DOC,
         fields: PathPoint::FIELDS,
         methods: &[],
-        init: None,
+        init: Init::Fields,
     },
 ];
 
-const OUTPUT_INIT: &str = "tau: Sequence[float], reference: Sequence[float], motors_on: bool = True, health: float = 1.0, fault_estimate: Sequence[float] = (0.0, 0.0), slot: int | None = None, diag: Sequence[float] | Mapping[str, float] = (), events: Sequence[Event | str] = ()";
+const OUTPUT_INIT: &str = "tau: Sequence[float], reference: Sequence[float], *, motors_on: bool = True, health: float = 1.0, fault_estimate: Sequence[float] = (0.0, 0.0), slot: int | None = None, diag: Sequence[float] | Mapping[str, float] = (), events: Sequence[Event | str] = ()";
 const EVENT_INIT: &str = "message: str, kind: str = \"warning\", level: str = \"info\", value: float = 0.0, channel: int | None = None";
 
 const BROADCAST_METHODS: &[Method] = &[Method {
@@ -568,6 +679,70 @@ impl PathPoint {
     }
 }
 
+// The default instances a test of a law starts from (`fleet.Measured(x=1.0)`): the Rust
+// defaults, but motors on, healthy, on a clean link.
+
+impl Measured {
+    fn default_py(_: Python<'_>) -> PyResult<Self> {
+        Ok(Self::from_rust(&bus::Measured {
+            vehicle: 1,
+            motors_on: 1,
+            ..Default::default()
+        }))
+    }
+}
+
+impl Broadcast {
+    fn default_py(_: Python<'_>) -> PyResult<Self> {
+        Ok(Self::from_rust(&bus::Broadcast {
+            health: 1.0,
+            ..Default::default()
+        }))
+    }
+}
+
+impl Neighbour {
+    fn default_py(py: Python<'_>) -> PyResult<Self> {
+        Ok(Self {
+            id: bus::LEADER,
+            weight: 1.0,
+            state: Py::new(py, Broadcast::default_py(py)?)?,
+            delta_mean: 1.0,
+            fresh: true,
+            offset: (0.0, 0.0),
+        })
+    }
+}
+
+impl Input {
+    fn default_py(py: Python<'_>) -> PyResult<Self> {
+        Ok(Self {
+            t: 0.0,
+            dt: plant::scenario::Timing::default().control_period_s,
+            me: 1,
+            offset: (0.0, 0.0),
+            meas: Py::new(py, Measured::default_py(py)?)?,
+            leader: None,
+            neighbours: PyList::empty(py).unbind(),
+        })
+    }
+}
+
+impl PathPoint {
+    fn default_py(_: Python<'_>) -> PyResult<Self> {
+        Ok(Self {
+            x: 0.0,
+            y: 0.0,
+            vx: 0.0,
+            vy: 0.0,
+            ax: 0.0,
+            ay: 0.0,
+            heading: 0.0,
+            heading_rate: 0.0,
+        })
+    }
+}
+
 /// The leader kind's name, as the scenario writes it.
 pub fn leader_kind(k: LeaderKind) -> &'static str {
     match k {
@@ -584,86 +759,6 @@ fn rows<M: std::ops::Index<(usize, usize), Output = f64>>(m: &M) -> Rows {
 
 // ---------------------------------------------------------------------------------------------
 // Methods
-
-#[pymethods]
-impl Measured {
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Measured", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl Broadcast {
-    /// The receiver's compensation of eq. 4.11 (`Broadcast::unfaded`).
-    fn unfaded(&self, delta_mean: f64) -> Self {
-        Self::from_rust(&self.to_rust().unfaded(delta_mean))
-    }
-
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Broadcast", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl Neighbour {
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Neighbour", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl Input {
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Input", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl Vehicle {
-    /// m = m_c + 4 m_w, kg.
-    #[getter]
-    fn m(&self) -> f64 {
-        self.params.m()
-    }
-
-    /// M̄(ψ) = SᵀMS (eq. 3.5), row-major.
-    fn m_bar(&self, psi: f64) -> Rows {
-        rows(&self.params.m_bar(psi))
-    }
-
-    /// V̄(ψ, v, w) = Sᵀ(MṠ + VS) (eq. 3.5), row-major.
-    fn v_bar(&self, psi: f64, v: f64, w: f64) -> Rows {
-        rows(&self.params.v_bar(psi, v, w))
-    }
-
-    /// B̄(ψ) = SᵀB (eq. 3.5), row-major.
-    fn b_bar(&self, psi: f64) -> Rows {
-        rows(&self.params.b_bar(psi))
-    }
-
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Vehicle", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl PathPoint {
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "PathPoint", Self::FIELDS)
-    }
-}
-
-#[pymethods]
-impl Context {
-    /// The leader's path at time t (s).
-    fn path(&self, t: f64) -> PathPoint {
-        PathPoint::from_rust(&path::evaluate(&self.path, t))
-    }
-
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Context", Self::FIELDS)
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Python → Rust: Output and Event
@@ -951,42 +1046,6 @@ impl Output {
     }
 }
 
-#[pymethods]
-impl Output {
-    #[new]
-    #[pyo3(signature = (tau, reference, motors_on = None, health = None, fault_estimate = None, slot = None, diag = None, events = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        tau: &Bound<'_, PyAny>,
-        reference: &Bound<'_, PyAny>,
-        motors_on: Option<&Bound<'_, PyAny>>,
-        health: Option<&Bound<'_, PyAny>>,
-        fault_estimate: Option<&Bound<'_, PyAny>>,
-        slot: Option<&Bound<'_, PyAny>>,
-        diag: Option<&Bound<'_, PyAny>>,
-        events: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        Self::parse(
-            py,
-            [
-                Some(tau),
-                Some(reference),
-                motors_on,
-                health,
-                fault_estimate,
-                slot,
-                diag,
-                events,
-            ],
-        )
-    }
-
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Output", Self::FIELDS)
-    }
-}
-
 /// Every event kind a law may name (`EventKind::name`), in the wire's order.
 pub fn event_kinds() -> Vec<EventKind> {
     (0..=u8::MAX as u32)
@@ -1065,48 +1124,6 @@ impl Event {
             value: self.value,
             message: self.message.clone(),
         }
-    }
-}
-
-#[pymethods]
-impl Event {
-    #[new]
-    #[pyo3(signature = (message, kind = None, level = None, value = None, channel = None))]
-    fn new(
-        message: &Bound<'_, PyAny>,
-        kind: Option<&Bound<'_, PyAny>>,
-        level: Option<&Bound<'_, PyAny>>,
-        value: Option<&Bound<'_, PyAny>>,
-        channel: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        let text = |o: &Bound<'_, PyAny>, field: &str| -> PyResult<String> {
-            o.extract::<String>().map_err(|_| {
-                PyTypeError::new_err(format!(
-                    "{field}: expected a str, got {} {}",
-                    type_name(o),
-                    short_repr(o)
-                ))
-            })
-        };
-        let message = text(message, "Event.message")?;
-        let kind = kind.map(|k| text(k, "Event.kind")).transpose()?;
-        let level = level.map(|l| text(l, "Event.level")).transpose()?;
-        let value = value.map(|v| number(v, "Event.value")).transpose()?;
-        let channel = match channel {
-            Some(c) if !c.is_none() => Some(integer(c, "Event.channel")?),
-            _ => None,
-        };
-        Self::build(
-            message,
-            kind.as_deref(),
-            level.as_deref(),
-            value.unwrap_or(0.0),
-            channel,
-        )
-    }
-
-    fn __repr__(slf: &Bound<'_, Self>) -> PyResult<String> {
-        repr(slf.as_any(), "Event", Self::FIELDS)
     }
 }
 

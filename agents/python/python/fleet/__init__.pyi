@@ -9,6 +9,7 @@ __version__: str
 
 class Input:
     """What a law sees at tick k. Mirrors `agents::control::Input`."""
+    def __init__(self, *, t: float = ..., dt: float = ..., me: int = ..., offset: tuple[float, float] = ..., meas: Measured = ..., leader: Neighbour | None = ..., neighbours: list[Neighbour] = ...) -> None: ...
     @property
     def t(self) -> float:
         """t_k, simulation time, s."""
@@ -34,6 +35,7 @@ class Input:
 
 class Measured:
     """A car's measured state at t_k, as the plant measures it (noise added). Mirrors `plant::bus::Measured`."""
+    def __init__(self, *, vehicle: int = ..., motors_on: bool = ..., x: float = ..., y: float = ..., phi: float = ..., psi: float = ..., v: float = ..., w: float = ...) -> None: ...
     @property
     def vehicle(self) -> int:
         """The car's id (1…N)."""
@@ -62,6 +64,7 @@ class Measured:
 
 class Neighbour:
     """One vehicle this car hears: the leader, or a follower neighbour. Mirrors `agents::control::Neighbour`."""
+    def __init__(self, *, id: int = ..., weight: float = ..., state: Broadcast = ..., delta_mean: float = ..., fresh: bool = ..., offset: tuple[float, float] = ...) -> None: ...
     @property
     def id(self) -> int:
         """Who sent it (0: the leader)."""
@@ -84,6 +87,7 @@ class Neighbour:
 
 class Broadcast:
     """What a car tells its neighbours (as received: faded on follower links, eq. 4.11). Mirrors `plant::bus::Broadcast`."""
+    def __init__(self, *, x: float = ..., y: float = ..., phi: float = ..., psi: float = ..., v: float = ..., w: float = ..., vel: tuple[float, float] = ..., acc: tuple[float, float] = ..., health: float = ..., fault_estimate: tuple[float, float] = ..., slot: int = ..., team: int = ...) -> None: ...
     @property
     def x(self) -> float:
         """x, m, world frame."""
@@ -126,7 +130,7 @@ class Broadcast:
 
 class Output:
     """What a law returns at tick k (`step` may return a dict of the same fields instead). Mirrors `agents::control::Output`, without `assignment`: a Python law does not report re-assignments."""
-    def __init__(self, tau: Sequence[float], reference: Sequence[float], motors_on: bool = True, health: float = 1.0, fault_estimate: Sequence[float] = (0.0, 0.0), slot: int | None = None, diag: Sequence[float] | Mapping[str, float] = (), events: Sequence[Event | str] = ()) -> None: ...
+    def __init__(self, tau: Sequence[float], reference: Sequence[float], *, motors_on: bool = True, health: float = 1.0, fault_estimate: Sequence[float] = (0.0, 0.0), slot: int | None = None, diag: Sequence[float] | Mapping[str, float] = (), events: Sequence[Event | str] = ()) -> None: ...
     @property
     def tau(self) -> tuple[float, float]:
         """τ = (τ₁ drive, τ₂ steering), N·m, within the car's `tau_max`."""
@@ -266,6 +270,7 @@ class Vehicle:
 
 class PathPoint:
     """The leader's (virtual vehicle's) path at one instant: `plant::scenario::path::evaluate`."""
+    def __init__(self, *, x: float = ..., y: float = ..., vx: float = ..., vy: float = ..., ax: float = ..., ay: float = ..., heading: float = ..., heading_rate: float = ...) -> None: ...
     @property
     def x(self) -> float:
         """x, m, world frame."""
