@@ -796,15 +796,29 @@ fn short_repr(obj: &Bound<'_, PyAny>) -> String {
 
 /// One number (anything `float()` takes that is not a str).
 pub fn number(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+    number_at(obj, field, None)
+}
+
+/// One number, item `at` of `field` if given (the name is only written for an error).
+fn number_at(obj: &Bound<'_, PyAny>, field: &str, at: Option<usize>) -> PyResult<f64> {
+    if let Ok(f) = obj.cast::<pyo3::types::PyFloat>() {
+        return Ok(f.value());
+    }
+    let name = || match at {
+        Some(i) => format!("{field}[{i}]"),
+        None => field.to_string(),
+    };
     if obj.is_instance_of::<PyString>() {
         return Err(PyTypeError::new_err(format!(
-            "{field}: expected a number, got str {}",
+            "{}: expected a number, got str {}",
+            name(),
             short_repr(obj)
         )));
     }
     obj.extract::<f64>().map_err(|_| {
         PyTypeError::new_err(format!(
-            "{field}: expected a number, got {} {}",
+            "{}: expected a number, got {} {}",
+            name(),
             type_name(obj),
             short_repr(obj)
         ))
@@ -817,6 +831,24 @@ pub fn numbers<const N: usize>(
     field: &str,
     what: &str,
 ) -> PyResult<[f64; N]> {
+    let mut out = [0.0; N];
+    // The common case, a tuple or a list: by index, no iterator.
+    if let Ok(t) = obj.cast::<PyTuple>()
+        && t.len() == N
+    {
+        for (i, x) in out.iter_mut().enumerate() {
+            *x = number_at(&t.get_item(i)?, field, Some(i))?;
+        }
+        return Ok(out);
+    }
+    if let Ok(l) = obj.cast::<PyList>()
+        && l.len() == N
+    {
+        for (i, x) in out.iter_mut().enumerate() {
+            *x = number_at(&l.get_item(i)?, field, Some(i))?;
+        }
+        return Ok(out);
+    }
     let expected = || format!("{field}: expected {N} numbers ({what})");
     if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyDict>() {
         return Err(PyTypeError::new_err(format!(
@@ -834,12 +866,11 @@ pub fn numbers<const N: usize>(
             short_repr(obj)
         ))
     })?;
-    let mut out = [0.0; N];
     let mut n = 0;
     for item in iter {
         let item = item?;
         if n < N {
-            out[n] = number(&item, &format!("{field}[{n}]"))?;
+            out[n] = number_at(&item, field, Some(n))?;
         }
         n += 1;
     }
@@ -909,7 +940,7 @@ fn diag(obj: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
     })?;
     let mut values = Vec::new();
     for (i, item) in iter.enumerate() {
-        values.push(number(&item?, &format!("Output.diag[{i}]"))?);
+        values.push(number_at(&item?, "Output.diag", Some(i))?);
     }
     if values.len() > MAX_DIAG {
         return Err(PyValueError::new_err(format!(
