@@ -23,9 +23,10 @@ fn scenario_per_law() -> Vec<(&'static str, PathBuf)> {
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
-    control::KNOWN_LAWS
+    control::LAWS
         .iter()
-        .map(|law| {
+        .map(|spec| {
+            let law = &spec.name;
             let file = files
                 .iter()
                 .find(|f| {
