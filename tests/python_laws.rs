@@ -458,3 +458,41 @@ fn the_stubs_and_the_api_table_are_generated_from_the_module() {
         );
     }
 }
+
+/// The README's law ("Your own controller") is one a user can copy and run: at most 30 lines,
+/// and it drives the default scenario to its expect.
+#[test]
+fn the_readmes_python_law_runs_as_written() {
+    let readme = std::fs::read_to_string(root().join("README.md")).expect("README.md");
+    let section = readme
+        .split("## Your own controller")
+        .nth(1)
+        .expect("a \"Your own controller\" section");
+    let code = section
+        .split("```python\n")
+        .nth(1)
+        .and_then(|c| c.split("```").next())
+        .expect("a python block");
+    assert!(code.lines().count() <= 30, "{} lines", code.lines().count());
+    let dir = TempDir::new("py-readme");
+    std::fs::write(dir.path("my_law.py"), code).unwrap();
+    let log = dir.path("readme.mcap");
+    let (o, left) = run(
+        &dir.0,
+        &[
+            "run",
+            "ch3-formation",
+            "--set",
+            "control.law=\"python:my_law.py:Slot\"",
+            "--out",
+            log.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("expect: pass"),
+        "{}",
+        text(&o)
+    );
+}
