@@ -22,6 +22,11 @@ mod golden;
 mod house;
 // Every gain of every law, defaults included, refused by name as NaN or ±inf by `fleet check`.
 mod gains;
+// Laws in Python (`python:PATH:CLASS`): the port of `formation` drives as the Rust law, a mixed
+// team meets its expect, every bad law ends in its message and exit status, nothing left behind.
+mod python_laws;
+// examples/custom-law: a law added by `fleet::main_with` alone runs a fleet to its expect.
+mod custom_law;
 // `fleet bench`'s sides do the same work: the fleet, the in-process run and both socket twins
 // write the same per-tick log.
 mod bench;
