@@ -10,6 +10,7 @@ use plant::bus::{LEADER, LastOut, VehicleId, vehicle_name};
 use pyo3::prelude::*;
 
 use crate::law::{self, PyLaw};
+use crate::signals;
 use crate::watch::{self, Watch};
 
 /// A law that cannot be loaded, a bad flag: bad input.
@@ -44,6 +45,7 @@ pub fn agent(py: Python<'_>, vehicle: &str, prefix: &str, scenario: &str) -> i32
     // Python's SIGINT handler, so that Ctrl-C and SIGTERM end the run's loop as they end a Rust
     // agent's, never as a KeyboardInterrupt in the middle of a step.
     let last = LastOut::new(prefix);
+    signals::chain();
     let code = run(py, vehicle, prefix, Path::new(scenario));
     drop(last);
     code
@@ -75,9 +77,11 @@ fn run(py: Python<'_>, vehicle: &str, prefix: &str, scenario: &Path) -> i32 {
         vehicle_name(id),
         loaded.law.clone(),
         watch::limit(s.timing.deadline_ms),
+        Some(signals::this_thread()),
     );
     let law: Box<dyn agents::control::Law> = Box::new(PyLaw::new(loaded, id, Arc::clone(&watch)));
     let result = py.detach(|| agents::process::run_with_law(prefix, &s, id, law));
+    watch.finish();
     match result {
         Ok(_) => 0,
         Err(AgentError::LawFailed(f)) => {

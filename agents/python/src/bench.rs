@@ -32,6 +32,7 @@ pub fn bench(
         "bench".into(),
         loaded.law.clone(),
         Duration::from_secs(3600),
+        None,
     );
     let mut law = PyLaw::new(loaded, id, Arc::clone(&watch));
     let state = Broadcast {

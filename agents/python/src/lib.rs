@@ -8,7 +8,8 @@
 //!   `Event`, `Context`, `Vehicle`, `PathPoint`), each declared once ([`record`]), with their
 //!   conversions from and to the Rust structs;
 //! - [`law`]: loading `python:PATH:CLASS` and the [`agents::control::Law`] around it;
-//! - [`agent`], [`probe`]: the entry points; [`watch`]: the agent's watchdog of stuck steps;
+//! - [`agent`], [`probe`]: the entry points; [`watch`]: the agent's watchdog of stuck steps,
+//!   which also passes the run's signals on to the loop ([`signals`]);
 //! - [`docs`]: the stubs and the docs' table.
 
 mod agent;
@@ -17,6 +18,7 @@ mod docs;
 mod law;
 mod probe;
 mod record;
+mod signals;
 mod types;
 mod watch;
 
