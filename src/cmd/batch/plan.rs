@@ -92,6 +92,10 @@ pub(super) fn jobs(
             }
             cmd.push("--out".into());
             cmd.push(format!("logs/{name}"));
+            if crate::python::has_python(&scenario) {
+                cmd.push("--python".into());
+                cmd.push(crate::python::interpreter().program.display().to_string());
+            }
             let command = cmd.iter().map(|c| shell_quote(c)).collect::<Vec<_>>();
             jobs.push(Job {
                 run: Run {
