@@ -12,7 +12,7 @@ import argparse
 import signal
 import sys
 
-from . import _fleet
+from . import _fleet  # type: ignore[attr-defined]  # the extension module, untyped
 
 
 def main(argv=None):
