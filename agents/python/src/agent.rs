@@ -24,13 +24,24 @@ pub fn read(path: &Path) -> Result<Scenario, String> {
     serde_json::from_slice(&bytes).map_err(|e| format!("parsing {}: {e}", path.display()))
 }
 
+/// A scenario file: the launcher's resolved JSON (`.json`), or a scenario as written (TOML),
+/// checked as `fleet check` checks it.
+pub fn load_any(path: &Path) -> Result<Scenario, String> {
+    if path.extension().is_some_and(|e| e == "json") {
+        return read(path);
+    }
+    let s = Scenario::load(path).map_err(|e| e.to_string())?;
+    s.validate(path).map_err(|e| e.to_string())?;
+    Ok(s)
+}
+
 /// `--vehicle`'s follower in `s`.
 pub fn follower(s: &Scenario, vehicle: &str) -> Result<VehicleId, String> {
     plant::bus::parse_vehicle(vehicle)
         .filter(|&id| id != LEADER && s.follower(id).is_some())
         .ok_or_else(|| {
             format!(
-                "--vehicle {vehicle}: no such follower in {} (a Python law runs a follower, 1…{})",
+                "vehicle {vehicle}: no such follower in {} (a Python law runs a follower, 1…{})",
                 s.name,
                 s.n_followers()
             )

@@ -423,7 +423,7 @@ pub fn load(py: Python<'_>, s: &Scenario, id: VehicleId) -> Result<Loaded, Strin
         }
     }
     let diagnostics = diagnostics_of(&class, &at, class_name)?;
-    let gains = gains_of(py, s, id, &class, &at, class_name)?;
+    let gains = gains_of(py, s, id, Some(&class), &at, class_name)?;
     let ctx = context(py, s, id, &law, &gains).map_err(fail)?;
     let instance = class.call1((ctx,)).map_err(|e| {
         let text = describe(py, &e);
@@ -495,18 +495,20 @@ fn diagnostics_of(class: &Bound<'_, PyAny>, at: &str, name: &str) -> Result<Vec<
     Ok(out)
 }
 
-fn gains_of<'py>(
+/// The gains vehicle `id`'s law is given: the class's `gains` (if it declares them, `at` is
+/// where, `name` its name) overridden by the scenario's.
+pub fn gains_of<'py>(
     py: Python<'py>,
     s: &Scenario,
     id: VehicleId,
-    class: &Bound<'py, PyAny>,
+    class: Option<&Bound<'py, PyAny>>,
     at: &str,
     name: &str,
 ) -> Result<Bound<'py, PyDict>, String> {
     let pyerr = |e: PyErr| e.to_string();
     let merged = PyDict::new(py);
-    let declared = match class.getattr("gains") {
-        Ok(g) if !g.is_none() => {
+    let declared = match class.map(|c| c.getattr("gains")) {
+        Some(Ok(g)) if !g.is_none() => {
             let Ok(d) = g.cast::<PyDict>() else {
                 return Err(format!(
                     "{at}: `{name}.gains` is a {}, not a dict of the gains' defaults",
@@ -576,7 +578,8 @@ fn gains_of<'py>(
     Ok(merged)
 }
 
-fn context<'py>(
+/// The context of vehicle `id`'s law in `s`, with `gains`.
+pub fn context<'py>(
     py: Python<'py>,
     s: &Scenario,
     id: VehicleId,

@@ -29,6 +29,13 @@ pub struct Method {
     pub property: bool,
 }
 
+impl Method {
+    /// A static method: its doc says so first.
+    pub fn is_static(&self) -> bool {
+        self.doc.starts_with("Static: ")
+    }
+}
+
 /// A class of the API: its name, its doc, its fields, its methods and, for a class a user
 /// constructs, the constructor's parameters.
 #[derive(Debug, Clone, Copy)]

@@ -340,6 +340,28 @@ record! {
         fn path(&self, t: f64) -> PathPoint {
             PathPoint::from_rust(&path::evaluate(&self.path, t))
         }
+
+        /// The context vehicle `vehicle` of a scenario file (TOML, or the launcher's JSON) gives
+        /// its law, `law`'s `gains` defaults merged in when a class is given: to test a law alone.
+        #[staticmethod]
+        #[pyo3(signature = (scenario, vehicle = 1, law = None))]
+        fn load<'py>(
+            py: Python<'py>,
+            scenario: std::path::PathBuf,
+            vehicle: u32,
+            law: Option<&Bound<'py, PyAny>>,
+        ) -> PyResult<Bound<'py, Context>> {
+            let s = crate::agent::load_any(&scenario).map_err(PyValueError::new_err)?;
+            let id = crate::agent::follower(&s, &vehicle.to_string()).map_err(PyValueError::new_err)?;
+            let name = law
+                .and_then(|l| l.getattr("__name__").ok())
+                .map(|n| n.to_string())
+                .unwrap_or_default();
+            let gains = crate::law::gains_of(py, &s, id, law, &name, &name)
+                .map_err(PyValueError::new_err)?;
+            let law_name = agents::catalog::law_of(&s, id).into_owned();
+            crate::law::context(py, &s, id, &law_name, &gains)
+        }
     }
 }
 
@@ -452,13 +474,22 @@ const VEHICLE_METHODS: &[Method] = &[
     },
 ];
 
-const CONTEXT_METHODS: &[Method] = &[Method {
-    name: "path",
-    params: "t: float",
-    returns: "PathPoint",
-    doc: "The leader's (virtual vehicle's) path `scenario.leader.path` at time t, s.",
-    property: false,
-}];
+const CONTEXT_METHODS: &[Method] = &[
+    Method {
+        name: "path",
+        params: "t: float",
+        returns: "PathPoint",
+        doc: "The leader's (virtual vehicle's) path `scenario.leader.path` at time t, s.",
+        property: false,
+    },
+    Method {
+        name: "load",
+        params: "scenario: str | os.PathLike[str], vehicle: int = 1, law: type | None = None",
+        returns: "Context",
+        doc: "Static: the context follower `vehicle` of a scenario file (TOML, or the launcher's resolved JSON) gives its law, with `law`'s `gains` defaults merged in (and its unknown keys refused) when a class is given; to test a law alone, `MyLaw(fleet.Context.load(\"scenarios/ch3-formation.toml\", 1, MyLaw))`.",
+        property: false,
+    },
+];
 
 fn pair(a: [f64; 2]) -> (f64, f64) {
     (a[0], a[1])
