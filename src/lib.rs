@@ -25,6 +25,7 @@ mod overrides;
 mod python;
 mod session;
 mod signals;
+mod spawn;
 
 pub mod inprocess;
 pub mod progress;

@@ -18,6 +18,9 @@ use super::Law;
 use super::gains::GainKey;
 use crate::error::GainsError;
 
+/// A law's constructor: the law of follower `me` in a scenario as that car sees it.
+pub type Build = fn(&Scenario, VehicleId) -> Result<Box<dyn Law>, GainsError>;
+
 /// One law: its name, its constructor, its gains, its diagnostics and what a layout plots of it.
 #[derive(Debug, Clone, Copy)]
 pub struct LawSpec {
@@ -27,7 +30,7 @@ pub struct LawSpec {
     pub summary: &'static str,
     /// The law of follower `me` in the scenario, as that car sees it (its own `[control]`:
     /// [`Scenario::for_vehicle`]). Refuses gains that [`LawSpec::validate`] refuses.
-    pub build: fn(&Scenario, VehicleId) -> Result<Box<dyn Law>, GainsError>,
+    pub build: Build,
     /// Checks its `[control.gains]` (unknown keys refused, ranges) in a scenario as the car sees
     /// it; returns warnings about gains that are legal but doubtful.
     pub validate: fn(&Scenario) -> Result<Vec<String>, GainsError>,
