@@ -65,10 +65,7 @@ fn positions(log: &Path) -> std::collections::BTreeMap<String, Vec<(u64, f64, f6
 /// The largest distance between the two runs' cars at the same instant, m.
 fn largest_difference(a: &Path, b: &Path) -> f64 {
     let (pa, pb) = (positions(a), positions(b));
-    assert_eq!(
-        pa.keys().collect::<Vec<_>>(),
-        pb.keys().collect::<Vec<_>>()
-    );
+    assert_eq!(pa.keys().collect::<Vec<_>>(), pb.keys().collect::<Vec<_>>());
     let mut worst = 0.0f64;
     for (name, ra) in &pa {
         let rb = &pb[name];
