@@ -6,9 +6,8 @@
 //! it in the law's `step`, and a signal that arrives then sets the flag but interrupts no wait:
 //! the run would go on to its end. So [`chain`] puts a handler of ours in front of iceoryx2's
 //! (which it then calls, so the flag is set as before), and once a termination has been seen
-//! the watchdog thread signals the loop's thread again every few milliseconds
-//! ([`crate::watch::Watch`]) until the loop has ended: the next wait is interrupted and the
-//! agent ends as a Rust one does.
+//! the watchdog thread signals the loop's thread again while the loop goes on
+//! ([`crate::watch::Watch`]): a wait is interrupted and the agent ends as a Rust one does.
 
 use std::sync::atomic::{AtomicI32, AtomicUsize, Ordering};
 

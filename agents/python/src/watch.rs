@@ -3,10 +3,12 @@
 //! - A law whose `step` does not return is said once on stderr (the launcher reads a child's
 //!   last `fleet: error:` line), and nothing is killed: the plant already drives a car whose
 //!   agent is late motors-off, and the launcher ends a stuck agent at the end of the run.
-//! - A termination signal that the loop has not acted on within [`KICK_AFTER`] is sent to the
-//!   loop's thread again, every [`POLL`], until the loop ends ([`crate::signals`]).
+//! - A termination signal that the loop has not acted on is sent to the loop's thread again
+//!   ([`crate::signals`]): once for every step the loop began since (it went round again without
+//!   noticing), and every [`KICK_IDLE`] while it steps no more, until the loop ends. Only so
+//!   often: a signal that lands while the agent is closing its ports could cut a call short.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -14,14 +16,16 @@ use crate::signals;
 
 /// How often the watchdog looks.
 const POLL: Duration = Duration::from_millis(10);
-/// How long the loop is given to notice a termination by itself.
-const KICK_AFTER: Duration = Duration::from_millis(20);
+/// With no step under way since the last signal (a plant that is paused, or the loop gone),
+/// the signal is sent again this often.
+const KICK_IDLE: Duration = Duration::from_millis(100);
 
 /// The step under way, if one is.
 pub struct Watch {
     current: Mutex<Option<(Instant, f64)>>,
     said: AtomicBool,
     done: AtomicBool,
+    steps: AtomicU64,
 }
 
 impl Watch {
@@ -38,6 +42,7 @@ impl Watch {
             current: Mutex::new(None),
             said: AtomicBool::new(false),
             done: AtomicBool::new(false),
+            steps: AtomicU64::new(0),
         });
         let watched = Arc::clone(&w);
         // IMPORTANT: the run's signals (SIGINT, SIGTERM) must reach the loop's thread, which
@@ -48,16 +53,19 @@ impl Watch {
         let spawned = std::thread::Builder::new()
             .name("fleet-watchdog".into())
             .spawn(move || {
-                let mut seen_at: Option<Instant> = None;
+                // (steps begun, when) at the last signal sent or seen.
+                let mut kicked: Option<(u64, Instant)> = None;
                 loop {
                     std::thread::sleep(POLL);
                     if watched.done.load(Ordering::SeqCst) {
                         return;
                     }
                     if let (Some(lp), Some(sig)) = (lp, signals::seen()) {
-                        let since = *seen_at.get_or_insert_with(Instant::now);
-                        if since.elapsed() >= KICK_AFTER {
+                        let steps = watched.steps.load(Ordering::SeqCst);
+                        let (at, when) = *kicked.get_or_insert((steps, Instant::now()));
+                        if steps > at || when.elapsed() >= KICK_IDLE {
                             signals::kick(lp, sig);
+                            kicked = Some((steps, Instant::now()));
                         }
                     }
                     let now = *watched.current.lock().unwrap_or_else(|e| e.into_inner());
@@ -81,6 +89,7 @@ impl Watch {
 
     /// A step of tick time `t` starts.
     pub fn begin(&self, t: f64) {
+        self.steps.fetch_add(1, Ordering::SeqCst);
         *self.current.lock().unwrap_or_else(|e| e.into_inner()) = Some((Instant::now(), t));
     }
 
