@@ -14,7 +14,19 @@ use crate::law::{self, py_to_json};
 #[pyfunction]
 #[pyo3(signature = (scenario, vehicles = Vec::new()))]
 pub fn probe(py: Python<'_>, scenario: &str, vehicles: Vec<String>) -> i32 {
-    match run(py, Path::new(scenario), &vehicles) {
+    // stdout is the answer, one JSON object: what a law prints while it loads (a debugging
+    // print in `__init__`) goes to stderr instead.
+    let sys = py.import("sys").ok();
+    let stdout = sys.as_ref().and_then(|s| s.getattr("stdout").ok());
+    if let (Some(sys), Some(err)) = (&sys, sys.as_ref().and_then(|s| s.getattr("stderr").ok())) {
+        let _ = sys.setattr("stdout", err);
+    }
+    let answer = run(py, Path::new(scenario), &vehicles);
+    if let (Some(sys), Some(out)) = (&sys, stdout) {
+        let _ = sys.getattr("stdout").and_then(|o| o.call_method0("flush"));
+        let _ = sys.setattr("stdout", out);
+    }
+    match answer {
         Ok(v) => {
             println!("{v}");
             0
