@@ -940,7 +940,17 @@ fn integer(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<i64> {
 /// str → float (checked against the class's `diagnostics` when the law converts it).
 fn diag(obj: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
     let py = obj.py();
-    if let Ok(map) = obj.cast::<pyo3::types::PyMapping>() {
+    // A tuple or a list first: asking whether it is a Mapping is an isinstance against
+    // collections.abc.Mapping under the stable ABI, costly once per tick.
+    let seq = obj.is_instance_of::<PyTuple>() || obj.is_instance_of::<PyList>();
+    let map = if seq {
+        None
+    } else if let Ok(d) = obj.cast::<PyDict>() {
+        Some(d.as_mapping().clone())
+    } else {
+        obj.cast::<pyo3::types::PyMapping>().ok().cloned()
+    };
+    if let Some(map) = map {
         let out = PyDict::new(py);
         for item in map.items()?.iter() {
             let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
@@ -955,6 +965,14 @@ fn diag(obj: &Bound<'_, PyAny>) -> PyResult<Py<PyAny>> {
             out.set_item(name, x)?;
         }
         return Ok(out.into_any().unbind());
+    }
+    // A tuple of floats is kept as it is (immutable: nothing to copy).
+    if let Ok(t) = obj.cast::<PyTuple>()
+        && t.len() <= MAX_DIAG
+        && t.iter()
+            .all(|x| x.is_exact_instance_of::<pyo3::types::PyFloat>())
+    {
+        return Ok(t.clone().into_any().unbind());
     }
     if obj.is_instance_of::<PyString>() {
         return Err(PyTypeError::new_err(format!(
