@@ -394,9 +394,10 @@ fn supervise(
             }
             if stuck.contains(&i) {
                 let why = last_error(&p.stderr_tail());
+                let vehicle = p.name.replacen("agent", "vehicle", 1);
                 law_failures.push(format!(
-                    "{} was still in its law's step when the run ended{why}; it was killed",
-                    p.name
+                    "{vehicle}'s law was stuck in its step when the run ended (its car drove \
+                     motors-off meanwhile){why}; its agent was killed"
                 ));
                 continue;
             }

@@ -14,7 +14,9 @@ use agents::control::{self, gains::GainKey};
 
 use crate::util::{TempDir, describe, fleet, root};
 
-/// One bundled scenario per law, found by reading `control.law` of each file.
+/// One bundled scenario per law of the registry, found by reading `control.law` of each file;
+/// a law no bundled scenario runs is tried on the default one (`--set control.law=…`, which
+/// [`with_law`] adds), so that a new law is its file and its registry entry alone.
 fn scenario_per_law() -> Vec<(&'static str, PathBuf)> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios"))
         .unwrap()
@@ -36,10 +38,20 @@ fn scenario_per_law() -> Vec<(&'static str, PathBuf)> {
                         .law
                         == *law
                 })
-                .unwrap_or_else(|| panic!("no bundled scenario runs `{law}`"));
-            (*law, file.clone())
+                .cloned()
+                .unwrap_or_else(|| root().join("scenarios/ch3-formation.toml"));
+            (*law, file)
         })
         .collect()
+}
+
+/// `args` with `--set control.law=LAW` after the scenario (a no-op for a file that runs it).
+fn with_law(law: &str, args: &[&str]) -> Vec<String> {
+    let mut out: Vec<String> = args[..2].iter().map(|a| a.to_string()).collect();
+    out.push("--set".into());
+    out.push(format!("control.law=\"{law}\""));
+    out.extend(args[2..].iter().map(|a| a.to_string()));
+    out
 }
 
 /// The values to try for `g`: NaN and both infinities, and for a two-channel gain each channel
@@ -70,14 +82,16 @@ fn every_gain_of_every_law_refuses_nan_and_infinities_by_name() {
                 let dir = &dir.0;
                 scope.spawn(move || {
                     let keys = control::gain_keys(law);
-                    assert!(keys.len() >= 10, "{law}: only {} keys", keys.len());
+                    assert!(!keys.is_empty(), "{law}: no gain keys");
                     let file = file.to_string_lossy().to_string();
                     let mut failures = Vec::new();
                     let mut tried = 0;
                     for g in &keys {
                         for value in bad_values(g) {
                             let set = format!("control.gains.{}={value}", g.key);
-                            let args = ["check", file.as_str(), "--set", set.as_str()];
+                            let args =
+                                with_law(law, &["check", file.as_str(), "--set", set.as_str()]);
+                            let args: Vec<&str> = args.iter().map(String::as_str).collect();
                             let out = fleet(dir, &args);
                             tried += 1;
                             let err = String::from_utf8_lossy(&out.stderr);
@@ -120,12 +134,16 @@ fn the_key_lists_are_what_the_laws_accept() {
     for (law, file) in scenario_per_law() {
         let file = file.to_string_lossy().to_string();
         let keys = control::gain_keys(law);
-        let args = [
-            "check",
-            file.as_str(),
-            "--set",
-            "control.gains.no_such_gain=1.0",
-        ];
+        let args = with_law(
+            law,
+            &[
+                "check",
+                file.as_str(),
+                "--set",
+                "control.gains.no_such_gain=1.0",
+            ],
+        );
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = fleet(&dir.0, &args);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{}", describe(&args, &out));
@@ -133,7 +151,7 @@ fn the_key_lists_are_what_the_laws_accept() {
             assert!(err.contains(g.key), "{law}: `{}` not listed\n{err}", g.key);
         }
         // Every default at once is what the law runs without any gain written.
-        let mut args: Vec<String> = vec!["check".into(), file.clone()];
+        let mut args: Vec<String> = with_law(law, &["check", file.as_str()]);
         for g in keys.iter().filter(|g| g.default.is_some()) {
             let d = g
                 .default

@@ -354,7 +354,7 @@ fn a_law_stuck_forever_is_late_and_the_run_still_ends() {
         "Stuck",
         "3",
         3,
-        &["agent 1", "step", "stuck"],
+        &["vehicle 1's law was stuck in its step", "vehicle 2"],
     );
     let _ = o;
 }
