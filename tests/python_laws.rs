@@ -130,6 +130,12 @@ fn formation_port_matches(scenario: &str, duration: &str) {
             String::from_utf8_lossy(&o.stderr).contains("expect: pass"),
         ));
     }
+    // The layout written beside the log plots the Python law's own internals, by their names.
+    let layout = std::fs::read_to_string(dir.path("python.layout.json")).expect("layout");
+    assert!(
+        layout.contains("Formation internals") && layout.contains("diag.err_along"),
+        "the layout has no plot of the Python law's diagnostics"
+    );
     let worst = largest_difference(&rs, &py);
     assert!(
         worst <= 1e-6,
