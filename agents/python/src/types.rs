@@ -140,34 +140,45 @@ record! {
     methods {
         #[new]
         #[pyo3(
-            signature = (tau, reference, *, motors_on = None, health = None, fault_estimate = None, slot = None, diag = None, events = None),
+            signature = (*args, **fields),
             text_signature = "(tau, reference, *, motors_on=True, health=1.0, fault_estimate=(0.0, 0.0), slot=None, diag=(), events=())"
         )]
-        #[allow(clippy::too_many_arguments)]
         fn new(
             py: Python<'_>,
-            tau: &Bound<'_, PyAny>,
-            reference: &Bound<'_, PyAny>,
-            motors_on: Option<&Bound<'_, PyAny>>,
-            health: Option<&Bound<'_, PyAny>>,
-            fault_estimate: Option<&Bound<'_, PyAny>>,
-            slot: Option<&Bound<'_, PyAny>>,
-            diag: Option<&Bound<'_, PyAny>>,
-            events: Option<&Bound<'_, PyAny>>,
+            args: &Bound<'_, PyTuple>,
+            fields: Option<&Bound<'_, PyDict>>,
         ) -> PyResult<Self> {
-            Self::parse(
-                py,
-                [
-                    Some(tau),
-                    Some(reference),
-                    motors_on,
-                    health,
-                    fault_estimate,
-                    slot,
-                    diag,
-                    events,
-                ],
-            )
+            // Parsed here rather than by PyO3, so that a wrong field is named as a law's author
+            // knows it (not as an argument of `__new__`).
+            if args.len() > 2 {
+                return Err(PyTypeError::new_err(format!(
+                    "Output: tau and reference may be given by position, the others by keyword only ({} given by position)",
+                    args.len()
+                )));
+            }
+            let mut f: [Option<Bound<'_, PyAny>>; 8] = Default::default();
+            for (i, a) in args.iter().enumerate() {
+                f[i] = Some(a);
+            }
+            if let Some(fields) = fields {
+                for (k, v) in fields.iter() {
+                    let key: String = k.extract()?;
+                    let Some(i) = OUTPUT_PARAMS.iter().position(|p| *p == key) else {
+                        return Err(PyTypeError::new_err(format!(
+                            "Output: unknown field {key:?}; an Output's fields are: {}",
+                            OUTPUT_PARAMS.join(", ")
+                        )));
+                    };
+                    if f[i].is_some() {
+                        return Err(PyTypeError::new_err(format!(
+                            "Output: {key} is given twice"
+                        )));
+                    }
+                    f[i] = Some(v);
+                }
+            }
+            let refs: [Option<&Bound<'_, PyAny>>; 8] = std::array::from_fn(|i| f[i].as_ref());
+            Self::parse(py, refs)
         }
     }
 }
