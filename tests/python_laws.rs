@@ -499,3 +499,39 @@ fn the_readmes_python_law_runs_as_written() {
         text(&o)
     );
 }
+
+/// `fleet batch --set control.law=…` compares a Python law with a Rust one over seeds: each row
+/// names its law and the command that reproduces it names the interpreter.
+#[test]
+fn a_campaign_compares_a_python_law_with_a_rust_law() {
+    let dir = TempDir::new("py-batch");
+    let py = python();
+    let set = format!(
+        "control.law=\"{}\",\"formation\"",
+        law("examples/laws/formation.py", "Formation")
+    );
+    let args = [
+        "batch",
+        "ch3-formation",
+        "--seeds",
+        "1",
+        "--set",
+        &set,
+        "--set",
+        "duration_s=12",
+        "--python",
+        &py,
+        "--out",
+        "camp",
+    ];
+    let out = fleet_ok(&dir.0, &args);
+    let csv = std::fs::read_to_string(dir.path("camp/summary.csv")).expect("summary.csv");
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{}", describe(&args, &out));
+    assert!(
+        rows[0].contains("formation.py:Formation (python)") && rows[0].contains("--python"),
+        "{}",
+        rows[0]
+    );
+    assert!(rows.iter().all(|r| r.contains(",pass,")), "{csv}");
+}
