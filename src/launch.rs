@@ -118,7 +118,7 @@ pub fn new_prefix() -> String {
     )
 }
 
-pub use plant::bus::{LAUNCHER_ENV, run_dir};
+pub use plant::bus::run_dir;
 
 /// How a run ended.
 #[derive(Debug)]

@@ -10,7 +10,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 
 use anyhow::{Context, Result};
 
-use crate::launch::LAUNCHER_ENV;
+use plant::bus::LAUNCHER_ENV;
 
 /// One process of a run.
 pub(crate) struct Proc {
