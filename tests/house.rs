@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use crate::util::root;
 
 /// Each crate's source root.
-const CRATES: [&str; 5] = [
+const CRATES: [&str; 6] = [
     "plant/src",
     "agents/src",
+    "agents/python/src",
     "channel/src",
     "recorder/src",
     "src",

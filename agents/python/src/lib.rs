@@ -7,7 +7,8 @@
 //! - [`types`]: the API's classes (`Input`, `Measured`, `Neighbour`, `Broadcast`, `Output`,
 //!   `Event`, `Context`, `Vehicle`, `PathPoint`), each declared once ([`record`]), with their
 //!   conversions from and to the Rust structs;
-//! - [`law`]: loading `python:PATH:CLASS` and the [`agents::control::Law`] around it;
+//! - [`law`]: loading `python:PATH:CLASS` and the [`agents::control::Law`] around it; [`gains`]:
+//!   the gains it is given (also what `Context.load` gives);
 //! - [`agent`], [`probe`]: the entry points; [`watch`]: the agent's watchdog of stuck steps,
 //!   which also passes the run's signals on to the loop ([`signals`]);
 //! - [`docs`]: the stubs and the docs' table.
@@ -15,6 +16,7 @@
 mod agent;
 mod bench;
 mod docs;
+mod gains;
 mod law;
 mod probe;
 mod record;
