@@ -1,4 +1,4 @@
-//! Chapter 3 (DFTFC) as real multi-process fleets: each done-when number of issue 3 asserted from
+//! Chapter 3 (DFTFC) as real multi-process fleets: each of the chapter's outcomes asserted from
 //! the run's log alone (`recorder::report::Log`, and `fleet report --json` for the report's own
 //! fields), at the bundled 1 ms control period, with the bars the 10 ms runs meet beside them.
 

@@ -1,4 +1,4 @@
-//! Chapter 4 (FTCC) as real multi-process fleets: each done-when number of issue 4 asserted from
+//! Chapter 4 (FTCC) as real multi-process fleets: each of the chapter's outcomes asserted from
 //! the run's log alone.
 
 use recorder::report::Log;

@@ -1,4 +1,4 @@
-//! Chapter 5 (AFTCC) as real multi-process fleets, each done-when number of issue 5 asserted
+//! Chapter 5 (AFTCC) as real multi-process fleets, each of the chapter's outcomes asserted
 //! from the run's log alone; and the adaptive gain over a run ten times as long, in process.
 
 use plant::Scenario;

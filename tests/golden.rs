@@ -1,7 +1,6 @@
 //! Every bundled scenario's outcome, pinned: the digest of each `/plant/vehicles/*/state` topic
-//! and every number of its report, against `tests/golden/outcomes.json`, recorded before the
-//! issue-12 refactor began. A change that moves code must not move a car; one that means to
-//! change an outcome re-records the file (`FLEET_BLESS=1 cargo test --release --test tests
+//! and every number of its report, against `tests/golden/outcomes.json`. A change that moves code
+//! must not move a car; one that means to change an outcome re-records the file (`FLEET_BLESS=1 cargo test --release --test tests
 //! golden`) and says why in its commit.
 
 use crate::util::*;

@@ -1,5 +1,5 @@
 //! The house rules that a reader can check without running anything: no source file over 800
-//! lines, and no file that imports one that imports it back (issue 12). Both are read from the
+//! lines, and no file that imports one that imports it back. Both are read from the
 //! sources, so a new file that breaks them fails here rather than in a reviewer's head.
 
 use std::collections::{BTreeMap, BTreeSet};

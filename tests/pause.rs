@@ -227,11 +227,11 @@ fn paused_processes_miss_their_deadlines_and_rejoin() {
 /// 5 s after they stopped, the channel 5.3 s after it stopped: all three answer again, nobody is
 /// taken for dead, and the followers end within their bound.
 ///
-/// IMPORTANT: with the agents stopped first, as this test did until session 11, an agent that
+/// IMPORTANT: the channel is stopped first. With the agents stopped first, an agent that
 /// had already sent the tick's output missed nothing when the channel's own deadline closed that
 /// tick before the channel was stopped, and the fleet ran on for seconds of ticks without the
-/// channel while it was still stopped (a follower then ended 0.13 m off in a 30 s run): both
-/// with the build of session 10 as well, one run in two or three.
+/// channel while it was still stopped (a follower then ended 0.13 m off in a 30 s run), one run
+/// in two or three.
 #[test]
 fn five_second_pauses_are_missed_deadlines_and_everyone_rejoins() {
     let dir = TempDir::new("pause-5s");

@@ -1,4 +1,4 @@
-//! Property tests of the control laws (issue 6): under any bounded input a law answers with a
+//! Property tests of the control laws: under any bounded input a law answers with a
 //! finite torque within its saturation limits and finite internals — whatever the noise, the
 //! fading, or a neighbour that is stale, dead or never heard. A NaN that escapes a law reaches
 //! the plant's integrator and the log; an unbounded torque is a command no motor can follow.

@@ -1,4 +1,4 @@
-//! Property tests of scenario loading (issue 6): whatever text a user hands `fleet check` or
+//! Property tests of scenario loading: whatever text a user hands `fleet check` or
 //! `fleet run`, [`Scenario::parse`] + [`Scenario::validate`] answer with a scenario or with an
 //! error that says what is wrong — never a panic, and never a scenario carrying a NaN or an
 //! infinity into the plant, where it would poison every state it touches without a word.

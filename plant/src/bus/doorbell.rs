@@ -6,7 +6,7 @@
 //! counter before its last look at the data can never miss a ring (it sleeps only while the
 //! counter still holds what it read).
 //!
-//! Why not iceoryx2's event service, which the fleet used until session 10: on Linux its
+//! Why not iceoryx2's event service: on Linux its
 //! notification is a Unix datagram per listener (a socket buffer allocated, charged to the
 //! memory cgroup, queued and freed, and on the waiting side four `fcntl`s and a `setsockopt`
 //! around each `recvfrom`). At 32 cars that was about a sixth of the machine's CPU

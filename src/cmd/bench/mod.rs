@@ -532,7 +532,7 @@ fn table(rows: &[Row], a: &Args) -> String {
 }
 
 /// How the fleet's per-tick wall time grows with the team: between consecutive sizes, and
-/// between sizes four times apart (issue 15's bar: 16 → 64 cars at most ×4.5), by the difference
+/// between sizes four times apart (a recorder whose cost per car is linear keeps 16 → 64 cars at most ×4.5), by the difference
 /// quotient and by the plant loop's mean.
 fn growth(rows: &[Row]) -> String {
     let mut pairs: Vec<(usize, usize)> = (1..rows.len()).map(|j| (j - 1, j)).collect();
