@@ -32,7 +32,6 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -43,7 +42,7 @@ use crate::bundled;
 use crate::cmd::{ExitWith, InputError};
 use crate::outlog::{self, Held};
 use crate::signals;
-use crate::spawn::{RunFiles, Spawner};
+use crate::spawn::{RunFiles, Spawner, describe, private_dir};
 
 /// Changes to a scenario from the command line.
 #[derive(Debug, Default, Clone)]
@@ -228,19 +227,6 @@ pub fn launch(s: &Scenario, out: &Path, opts: &LaunchOptions) -> Result<Finished
         let _ = fs::remove_dir_all(&run_dir);
     }
     result
-}
-
-/// Make the run directory, the owner's alone: it holds the scenario and every process's stderr.
-/// IMPORTANT: never an existing directory, which someone else could have made (and could read).
-fn private_dir(dir: &Path) -> Result<()> {
-    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
-    fs::DirBuilder::new()
-        .mode(0o700)
-        .create(dir)
-        .with_context(|| format!("creating {}", dir.display()))?;
-    // The umask can only take bits away; set them exactly, whatever it is.
-    fs::set_permissions(dir, fs::Permissions::from_mode(0o700))
-        .with_context(|| format!("setting the mode of {}", dir.display()))
 }
 
 /// The environment of a run's processes. At wall-clock pace every process blocks at once when
@@ -660,16 +646,6 @@ fn recorder_end(summary: &Path) -> Option<recorder::End> {
     serde_json::from_slice::<recorder::Summary>(&b)
         .ok()
         .map(|s| s.end)
-}
-
-fn describe(st: ExitStatus) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (st.code(), st.signal()) {
-        (Some(0), _) => "exited normally".into(),
-        (Some(c), _) => format!("exited with status {c}"),
-        (None, Some(sig)) => format!("was killed by signal {sig}"),
-        _ => "ended".into(),
-    }
 }
 
 /// Turn an interrupted or failed run into the documented error (exit status).

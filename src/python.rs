@@ -26,6 +26,7 @@ use anyhow::{Context, Result};
 use plant::Scenario;
 
 use crate::cmd::InputError;
+use crate::spawn::{describe, private_dir};
 
 /// The interpreter that runs a run's Python laws, and why that one.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -276,7 +277,7 @@ fn run_probe(file: &Path, interp: &Interpreter) -> Result<BTreeMap<String, Pytho
             .unwrap_or_else(|| {
                 let tail: Vec<&str> = stderr.lines().rev().take(6).collect();
                 let tail: Vec<&str> = tail.into_iter().rev().collect();
-                format!("{} ({})", tail.join(" | "), describe(status))
+                format!("{} (it {})", tail.join(" | "), describe(status))
             });
         return Err(InputError(why).into());
     }
@@ -318,21 +319,4 @@ fn reader<R: Read + Send + 'static>(pipe: R, limit: u64) -> std::thread::JoinHan
         let _ = std::io::copy(&mut pipe, &mut std::io::sink());
         buf
     })
-}
-
-fn describe(st: std::process::ExitStatus) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (st.code(), st.signal()) {
-        (Some(c), _) => format!("exit status {c}"),
-        (None, Some(s)) => format!("killed by signal {s}"),
-        _ => "ended".into(),
-    }
-}
-
-fn private_dir(dir: &Path) -> Result<()> {
-    use std::os::unix::fs::DirBuilderExt;
-    std::fs::DirBuilder::new()
-        .mode(0o700)
-        .create(dir)
-        .with_context(|| format!("creating {}", dir.display()))
 }

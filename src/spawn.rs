@@ -152,3 +152,27 @@ impl Spawner<'_> {
         })
     }
 }
+
+/// Make the run directory, the owner's alone: it holds the scenario and every process's stderr.
+/// IMPORTANT: never an existing directory, which someone else could have made (and could read).
+pub(crate) fn private_dir(dir: &Path) -> Result<()> {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    fs::DirBuilder::new()
+        .mode(0o700)
+        .create(dir)
+        .with_context(|| format!("creating {}", dir.display()))?;
+    // The umask can only take bits away; set them exactly, whatever it is.
+    fs::set_permissions(dir, fs::Permissions::from_mode(0o700))
+        .with_context(|| format!("setting the mode of {}", dir.display()))
+}
+
+/// How a process ended, for messages: "exited with status 3", "was killed by signal 9".
+pub(crate) fn describe(st: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (st.code(), st.signal()) {
+        (Some(0), _) => "exited normally".into(),
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(sig)) => format!("was killed by signal {sig}"),
+        _ => "ended".into(),
+    }
+}

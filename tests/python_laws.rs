@@ -252,7 +252,7 @@ fn assert_whole(l: &recorder::Log) {
 
 /// A bad law in a short run of `ch3-formation` with every follower on it: the exit status, a
 /// piece of the message, nothing left behind.
-fn bad_law(file: &str, class: &str, duration: &str, code: i32, says: &[&str]) -> Output {
+fn bad_law(file: &str, class: &str, duration: &str, code: i32, says: &[&str]) {
     let dir = TempDir::new(&format!("py-bad-{class}"));
     let set = format!("control.law=\"{}\"", law(file, class));
     let log = dir.path("bad.mcap");
@@ -282,7 +282,6 @@ fn bad_law(file: &str, class: &str, duration: &str, code: i32, says: &[&str]) ->
     } else {
         assert!(!log.exists(), "no log for a run that never started");
     }
-    o
 }
 
 #[test]
@@ -355,14 +354,13 @@ fn a_law_slower_than_its_deadline_is_late_and_rejoins() {
 
 #[test]
 fn a_law_stuck_forever_is_late_and_the_run_still_ends() {
-    let o = bad_law(
+    bad_law(
         "tests/laws/stuck.py",
         "Stuck",
         "3",
         3,
         &["vehicle 1's law was stuck in its step", "vehicle 2"],
     );
-    let _ = o;
 }
 
 #[test]
@@ -454,6 +452,10 @@ fn the_stubs_and_the_api_table_are_generated_from_the_module() {
             .expect("python -m fleet");
         assert!(out.status.success(), "{}", text(&out));
         let generated = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            generated.lines().count() > 20,
+            "`python -m fleet {what}` printed almost nothing"
+        );
         let committed = std::fs::read_to_string(root().join(file)).expect(file);
         assert!(
             committed.contains(generated.trim()),
