@@ -194,6 +194,14 @@ fn a_mixed_team_with_one_python_car_meets_its_expect() {
         stdout.contains("pd_consensus.py:PdConsensus (python)") && stdout.contains("dftfc"),
         "{stdout}"
     );
+    // The layout plots each law's internals for the cars that run it: DFTFC's for car 1, the
+    // Python law's own diagnostics for car 2.
+    let layout = std::fs::read_to_string(dir.path("mixed.layout.json")).expect("layout");
+    assert!(
+        layout.contains("DFTFC residual") && layout.contains("PdConsensus internals"),
+        "{layout}"
+    );
+    assert!(layout.contains(r#"{id==\"2\"}.diag.e_along"#), "{layout}");
 }
 
 #[test]

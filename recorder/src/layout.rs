@@ -11,9 +11,10 @@
 //! - the followers' position errors;
 //! - each faulted car's fault estimate beside the fault its actuators delivered;
 //! - δ on every faded link (up to [`MAX_SERIES`]);
-//! - the followers' law's internals, one plot per [`crate::laws::InternalsPlot`] of it (the
-//!   agents' catalogue chooses them: DFTFC health and residual, FTCC sliding surfaces, AFTCC s
-//!   and σ, the formation law's consensus error), for the faulted cars, else every follower;
+//! - the followers' laws' internals, one plot per [`crate::laws::InternalsPlot`] of each law the
+//!   followers run, for the cars that run it (the registry of laws chooses them: DFTFC health
+//!   and residual, FTCC sliding surfaces, AFTCC s and σ, the formation law's consensus error; a
+//!   Python law's first diagnostics), for the faulted cars, else every follower;
 //! - the event log.
 //!
 //! Every plot reads `/plot`, the decimated copy of the per-tick topics ([`crate::topics::PlotMsg`]):
@@ -126,25 +127,44 @@ pub fn layout(s: &Scenario, laws: &Laws) -> Value {
             f.into_iter().collect()
         }
     };
-    for (i, p) in laws.plots(&s.control.law).iter().enumerate() {
-        let per_car = p.series.len();
-        let all: Vec<Value> = watched
+    // Each law the followers run (a mixed team runs several), for the cars that run it.
+    let mut by_law: Vec<(&str, Vec<VehicleId>)> = Vec::new();
+    for &id in &followers {
+        let law = laws.law_of(id).unwrap_or(&s.control.law);
+        match by_law.iter_mut().find(|(l, _)| *l == law) {
+            Some((_, ids)) => ids.push(id),
+            None => by_law.push((law, vec![id])),
+        }
+    }
+    let mut i = 0;
+    for (law, runs_it) in &by_law {
+        let mine: Vec<VehicleId> = watched
             .iter()
-            .flat_map(|&id| {
-                p.series.iter().map(move |(field, label)| {
-                    series(&car(id, field), &format!("{} {label}", vehicle_name(id)))
+            .copied()
+            .filter(|id| runs_it.contains(id))
+            .collect();
+        let cars = if mine.is_empty() { runs_it } else { &mine };
+        for p in laws.plots(law) {
+            let per_car = p.series.len();
+            let all: Vec<Value> = cars
+                .iter()
+                .flat_map(|&id| {
+                    p.series.iter().map(move |(field, label)| {
+                        series(&car(id, field), &format!("{} {label}", vehicle_name(id)))
+                    })
                 })
-            })
-            .collect();
-        let total = all.len();
-        let shown: Vec<Value> = all
-            .into_iter()
-            .take(MAX_SERIES / per_car.max(1) * per_car)
-            .collect();
-        plots.push((
-            format!("Plot!internals{i}"),
-            plot(&titled(&p.title, total, shown.len()), shown),
-        ));
+                .collect();
+            let total = all.len();
+            let shown: Vec<Value> = all
+                .into_iter()
+                .take(MAX_SERIES / per_car.max(1) * per_car)
+                .collect();
+            plots.push((
+                format!("Plot!internals{i}"),
+                plot(&titled(&p.title, total, shown.len()), shown),
+            ));
+            i += 1;
+        }
     }
 
     let ids: Vec<String> = plots.iter().map(|(id, _)| id.clone()).collect();
